@@ -1,0 +1,1 @@
+"""Sequence records, the synthetic generator, the FullBodyManipulation loader, windows and features."""

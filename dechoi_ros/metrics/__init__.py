@@ -1,0 +1,1 @@
+"""dechoi_ros.metrics"""

@@ -1,0 +1,42 @@
+"""Where things live: shipped assets, user-provided model files, caches and datasets.
+
+Every path can be overridden with an environment variable so that a user with
+the real SMPL-X / FullBodyManipulation / ETH-UCY files points to them without
+editing code.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+ASSETS_DIR = PACKAGE_DIR / "assets"
+REPO_DIR = PACKAGE_DIR.parent
+
+#: Environment variable naming a real SMPL-X model file (``SMPLX_NEUTRAL.npz`` or ``.pkl``).
+SMPLX_MODEL_ENV = "DECHOI_SMPLX_MODEL"
+#: Environment variable naming the ETH/UCY leave-one-out root (folders eth, hotel, univ, zara1, zara2).
+ETH_UCY_ENV = "DECHOI_ETH_UCY"
+#: Environment variable naming a writable cache folder.
+CACHE_ENV = "DECHOI_CACHE"
+
+
+def cache_dir() -> Path:
+    """A writable folder for derived artefacts (SDF grids, text-embedding caches)."""
+    path = Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "dechoi_ros"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def eth_ucy_root() -> Path:
+    """The ETH/UCY data root: ``$DECHOI_ETH_UCY`` or ``../shared/data/eth_ucy`` beside the checkout."""
+    env = os.environ.get(ETH_UCY_ENV)
+    if env:
+        return Path(env)
+    return REPO_DIR.parent / "shared" / "data" / "eth_ucy"
+
+
+def smplx_model_path() -> Path | None:
+    """A user's real SMPL-X model file, if ``$DECHOI_SMPLX_MODEL`` names one."""
+    env = os.environ.get(SMPLX_MODEL_ENV)
+    return Path(env) if env else None
