@@ -29,7 +29,8 @@ def hand_object_distance(hand_joints: np.ndarray, object_vertices: np.ndarray) -
     for start in range(0, num_frames, step):
         h = hands[start:start + step, :, None, :]  # (b, H, 1, 3)
         v = verts[start:start + step, None, :, :]  # (b, 1, N, 3)
-        sq = np.square(h - v).sum(axis=-1)  # (b, H, N)
+        diff = h - v  # (b, H, N, 3)
+        sq = np.einsum("bhnk,bhnk->bhn", diff, diff)
         out[start:start + step] = np.sqrt(sq.min(axis=(1, 2)))
     return out
 

@@ -1,6 +1,8 @@
 """Feature-space metrics of a motion-text evaluator (Guo et al. 2022 protocol)."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import linalg
 
@@ -20,8 +22,9 @@ def r_precision(text_emb: np.ndarray, motion_emb: np.ndarray, top_k: int = R_PRE
     batches of ``batch_size`` (32); an incomplete last batch is dropped, as Guo et al.'s
     loader does (a single batch of N is used when N < batch_size). In each batch the
     motions are ranked by Euclidean distance to each text; the score is the fraction of
-    texts whose own motion has fewer than ``top_k`` motions strictly closer. Chance level
-    is ``top_k / batch_size`` (3/32 by default).
+    texts whose own motion has fewer than ``top_k`` other motions at least as close. Ties
+    count against the match, so collapsed (identical) motion features score 0, not 1.
+    Chance level is ``top_k / batch_size`` (3/32 by default).
     """
     text = as_array(text_emb, "text_emb", (None, None))
     motion = as_array(motion_emb, "motion_emb", (None, None))
@@ -35,16 +38,17 @@ def r_precision(text_emb: np.ndarray, motion_emb: np.ndarray, top_k: int = R_PRE
     sq = (np.square(t).sum(-1)[:, :, None] + np.square(m).sum(-1)[:, None, :]
           - 2.0 * np.einsum("bid,bjd->bij", t, m))  # squared distances, (nb, B, B)
     own = np.diagonal(sq, axis1=1, axis2=2)[:, :, None]
-    closer = (sq < own).sum(axis=-1)  # motions strictly closer than the matching one
-    return float((closer < top_k).mean())
+    ahead = (sq <= own).sum(axis=-1) - 1  # other motions at least as close as the matching one
+    return float((ahead < top_k).mean())
 
 
 def fid(features_a: np.ndarray, features_b: np.ndarray, eps: float = 1e-6) -> float:
     """Frechet distance between Gaussians fitted to two feature sets (N_a, D), (N_b, D).
 
     ``FID = ||mu_a - mu_b||^2 + tr(S_a) + tr(S_b) - 2 tr(sqrtm(S_a S_b))`` with sample
-    covariances (``np.cov``, N - 1). If ``sqrtm`` is not finite, ``eps * I`` is added to
-    both covariances (as in the reference implementation); its real part is used.
+    covariances (``np.cov``, N - 1). If ``sqrtm`` is not finite (or scipy warns that the
+    product is singular), ``eps * I`` is added to both covariances, as in the reference
+    implementation; the real part of the square root is used.
     """
     a = as_array(features_a, "features_a", (None, None))
     b = as_array(features_b, "features_b", (None, a.shape[1]))
@@ -53,10 +57,14 @@ def fid(features_a: np.ndarray, features_b: np.ndarray, eps: float = 1e-6) -> fl
     mu_a, mu_b = a.mean(0), b.mean(0)
     cov_a = np.atleast_2d(np.cov(a, rowvar=False))
     cov_b = np.atleast_2d(np.cov(b, rowvar=False))
-    covmean = linalg.sqrtm(cov_a @ cov_b)
-    if not np.all(np.isfinite(covmean)):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", linalg.LinAlgWarning)
+        covmean = linalg.sqrtm(cov_a @ cov_b)
+    if caught or not np.all(np.isfinite(covmean)):  # singular product: regularise
         offset = np.eye(cov_a.shape[0]) * eps
-        covmean = linalg.sqrtm((cov_a + offset) @ (cov_b + offset))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", linalg.LinAlgWarning)
+            covmean = linalg.sqrtm((cov_a + offset) @ (cov_b + offset))
     diff = mu_a - mu_b
     value = diff @ diff + np.trace(cov_a) + np.trace(cov_b) - 2.0 * np.trace(np.real(covmean))
     return float(value)

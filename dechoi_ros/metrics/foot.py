@@ -15,7 +15,6 @@ Definitions (all in metres, z up):
 from __future__ import annotations
 
 import numpy as np
-from sklearn.cluster import DBSCAN
 
 from dechoi_ros.body.skeleton import LEFT_ANKLE, LEFT_TOE, NUM_JOINTS, RIGHT_ANKLE, RIGHT_TOE
 from dechoi_ros.metrics._checks import as_array
@@ -50,6 +49,8 @@ def floor_height(toe_positions: np.ndarray) -> float:
     else:
         static = np.empty(0)
     if static.size:
+        from sklearn.cluster import DBSCAN  # heavy import, only when clustering
+
         labels = DBSCAN(eps=DBSCAN_EPS, min_samples=DBSCAN_MIN_SAMPLES).fit(static[:, None]).labels_
         medians = [np.median(static[labels == lab]) for lab in np.unique(labels) if lab >= 0]
         if medians:

@@ -130,7 +130,7 @@ def train_epoch(model: SocialSTGCNN, opt: torch.optim.Optimizer, ws: WindowSet, 
         if cfg.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
         opt.step()
-        total += float(loss) * len(idx)
+        total += float(loss.detach()) * len(idx)
         count += len(idx)
     return total / max(count, 1)
 

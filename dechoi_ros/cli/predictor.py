@@ -1,0 +1,79 @@
+"""``dechoi predictor train|eval|bench``: the Social-STGCNN trajectory predictor on ETH/UCY."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("predictor", help="train / evaluate the Social-STGCNN predictor")
+    verbs = parser.add_subparsers(dest="predictor_verb", metavar="ACTION", required=True)
+
+    train = verbs.add_parser("train", help="leave-one-out training on ETH/UCY (resumes from checkpoints)")
+    train.add_argument("--split", nargs="+", default=["all"], choices=SPLITS + ("all",))
+    train.add_argument("--out", type=Path, default=Path("out/predictor"), help="checkpoints and logs")
+    train.add_argument("--data", type=Path, default=None, help="ETH/UCY root (default $DECHOI_ETH_UCY)")
+    train.add_argument("--epochs", type=int, default=100)
+    train.add_argument("--optimizer", choices=("adam", "sgd"), default="adam")
+    train.add_argument("--lr", type=float, default=0.003)
+    train.add_argument("--lr-step", type=int, default=70)
+    train.add_argument("--lr-gamma", type=float, default=0.2)
+    train.add_argument("--batch", type=int, default=128, help="windows per optimizer step")
+    train.add_argument("--no-rotation", action="store_true", help="disable random-rotation augmentation")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--threads", type=int, default=1)
+    train.set_defaults(func=_train)
+
+    ev = verbs.add_parser("eval", help="best-of-K ADE/FDE of weights on the test folders")
+    ev.add_argument("--split", nargs="+", default=["all"], choices=SPLITS + ("all",))
+    ev.add_argument("--weights", type=Path, default=None,
+                    help="folder with <split>.pt (default: the shipped weights)")
+    ev.add_argument("--data", type=Path, default=None)
+    ev.add_argument("--samples", type=int, default=20)
+    ev.add_argument("--seed", type=int, default=0)
+    ev.set_defaults(func=_eval)
+
+
+def _splits(names: list[str]) -> list[str]:
+    return list(SPLITS) if "all" in names else names
+
+
+def _train(args: argparse.Namespace) -> int:
+    import torch
+
+    from dechoi_ros.planning.predictor.train import TrainConfig, train_split
+
+    torch.set_num_threads(args.threads)
+    for split in _splits(args.split):
+        cfg = TrainConfig(split=split, epochs=args.epochs, optimizer=args.optimizer, lr=args.lr,
+                          lr_step=args.lr_step, lr_gamma=args.lr_gamma, batch_windows=args.batch,
+                          augment_rotation=not args.no_rotation, seed=args.seed)
+        res = train_split(cfg, args.out, args.data)
+        t = res["test"]["min_peds_2"]
+        print(f"{split}: best epoch {res['best_epoch']}, val ADE {res['val']['ade']:.3f}, "
+              f"test ADE/FDE {t['ade']:.3f}/{t['fde']:.3f} (min_peds 2), wall {res['wall_s']:.0f} s")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    import torch
+
+    from dechoi_ros.errors import DechoiError
+    from dechoi_ros.planning.predictor.predictor import DEFAULT_WEIGHTS_DIR
+    from dechoi_ros.planning.predictor.social_stgcnn import SocialSTGCNN
+    from dechoi_ros.planning.predictor.train import evaluate_split
+
+    folder = args.weights or DEFAULT_WEIGHTS_DIR
+    print(f"{'split':8s} {'ADE':>6s} {'FDE':>6s} {'ADE*':>6s} {'FDE*':>6s}  (* = all windows, min_peds 1)")
+    for split in _splits(args.split):
+        path = Path(folder) / f"{split}.pt"
+        if not path.exists():
+            raise DechoiError(f"{path}: no weights for split {split}")
+        model = SocialSTGCNN()
+        model.load_state_dict(torch.load(path, weights_only=True))
+        res = evaluate_split(model, split, args.data, args.samples, args.seed)
+        r2, r1 = res["min_peds_2"], res["min_peds_1"]
+        print(f"{split:8s} {r2['ade']:6.3f} {r2['fde']:6.3f} {r1['ade']:6.3f} {r1['fde']:6.3f}")
+    return 0

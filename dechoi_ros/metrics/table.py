@@ -1,0 +1,137 @@
+"""Results rows in the layout of the paper's Table 1 (16 columns, plus DIV) and their writers.
+
+Rows hold SI values (metres, fractions); the writers convert distances to centimetres,
+the unit the paper reports them in.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Mapping, Sequence
+
+from dechoi_ros.metrics.sequence import aggregate_sequences
+from dechoi_ros.metrics.units import CM_PER_M
+
+
+@dataclass(frozen=True)
+class Column:
+    """How one metric is shown: header, factor from SI, unit label, better direction."""
+    field: str
+    header: str
+    factor: float
+    unit: str
+    better: str  # "lower", "higher" or "" (reference, e.g. H_feet close to the GT)
+    digits: int
+
+
+COLUMNS: tuple[Column, ...] = (
+    Column("T_s", "T_s", CM_PER_M, "cm", "lower", 2),
+    Column("T_e", "T_e", CM_PER_M, "cm", "lower", 2),
+    Column("H_feet", "H_feet", CM_PER_M, "cm", "", 2),
+    Column("FS", "FS", CM_PER_M, "cm", "lower", 3),
+    Column("C_prec", "C_prec", 1.0, "", "higher", 3),
+    Column("C_rec", "C_rec", 1.0, "", "higher", 3),
+    Column("F1", "F1", 1.0, "", "higher", 3),
+    Column("C_pct", "C_%", 1.0, "", "", 3),
+    Column("P_hand", "P_hand", CM_PER_M, "cm", "lower", 3),
+    Column("P_body", "P_body", CM_PER_M, "cm", "lower", 3),
+    Column("MPJPE", "MPJPE", CM_PER_M, "cm", "lower", 2),
+    Column("T_root", "T_root", CM_PER_M, "cm", "lower", 2),
+    Column("T_obj", "T_obj", CM_PER_M, "cm", "lower", 2),
+    Column("O_obj", "O_obj", 1.0, "", "lower", 3),
+    Column("R_prec", "R_prec", 1.0, "", "higher", 3),
+    Column("FID", "FID", 1.0, "", "lower", 3),
+    Column("DIV", "DIV", 1.0, "", "", 3),
+)
+#: Field name of each per-sequence metric key of ``evaluate_sequence``.
+_KEY_TO_FIELD = {"C_%": "C_pct"}
+
+
+@dataclass
+class Table1Row:
+    """One method's row; SI units (metres, fractions); NaN where not measured."""
+    method: str
+    T_s: float = math.nan
+    T_e: float = math.nan
+    H_feet: float = math.nan
+    FS: float = math.nan
+    C_prec: float = math.nan
+    C_rec: float = math.nan
+    F1: float = math.nan
+    C_pct: float = math.nan
+    P_hand: float = math.nan
+    P_body: float = math.nan
+    MPJPE: float = math.nan
+    T_root: float = math.nan
+    T_obj: float = math.nan
+    O_obj: float = math.nan
+    R_prec: float = math.nan
+    FID: float = math.nan
+    DIV: float = math.nan
+    num_sequences: int = 0
+
+    @classmethod
+    def from_sequences(cls, method: str, per_sequence: list[Mapping[str, float]], *,
+                       r_prec: float = math.nan, fid: float = math.nan,
+                       div: float = math.nan) -> "Table1Row":
+        """Mean of per-sequence metrics (``evaluate_sequence`` dicts) plus the feature metrics."""
+        means = aggregate_sequences(per_sequence)
+        names = {f.name for f in fields(cls)}
+        values = {_KEY_TO_FIELD.get(k, k): v for k, v in means.items() if _KEY_TO_FIELD.get(k, k) in names}
+        return cls(method=method, R_prec=r_prec, FID=fid, DIV=div,
+                   num_sequences=len(per_sequence), **values)
+
+    def display_values(self) -> list[float]:
+        """Values in report units (cm for distances), in column order."""
+        return [getattr(self, c.field) * c.factor for c in COLUMNS]
+
+
+def _header(col: Column, unicode_arrows: bool) -> str:
+    arrow = {"lower": "↓" if unicode_arrows else "(lower)",
+             "higher": "↑" if unicode_arrows else "(higher)"}.get(col.better, "")
+    unit = f" [{col.unit}]" if col.unit else ""
+    return f"{col.header}{unit}{' ' + arrow if arrow else ''}"
+
+
+def _fmt(value: float, digits: int) -> str:
+    return "-" if value is None or math.isnan(value) else f"{value:.{digits}f}"
+
+
+def format_markdown(rows: Sequence[Table1Row], title: str | None = None,
+                    notes: Sequence[str] = ()) -> str:
+    """A Markdown table of ``rows`` (distances in cm, '-' where not measured)."""
+    head = ["Method", "N"] + [_header(c, True) for c in COLUMNS]
+    lines = [f"## {title}", ""] if title else []
+    lines += ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * len(COLUMNS)) + "|"]
+    for row in rows:
+        cells = [row.method, str(row.num_sequences)]
+        cells += [_fmt(v, c.digits) for v, c in zip(row.display_values(), COLUMNS)]
+        lines.append("| " + " | ".join(cells) + " |")
+    if notes:
+        lines += [""] + [f"- {n}" for n in notes]
+    return "\n".join(lines) + "\n"
+
+
+def write_markdown(rows: Sequence[Table1Row], path: str | Path, title: str | None = None,
+                   notes: Sequence[str] = ()) -> Path:
+    """Write :func:`format_markdown` to ``path`` (parents created) and return the path."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(format_markdown(rows, title, notes), encoding="utf-8")
+    return out
+
+
+def write_csv(rows: Sequence[Table1Row], path: str | Path) -> Path:
+    """Write rows as CSV with unit-suffixed headers (``T_s_cm``), full precision, empty = NaN."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["method", "num_sequences"]
+                        + [c.header + (f"_{c.unit}" if c.unit else "") for c in COLUMNS])
+        for row in rows:
+            writer.writerow([row.method, row.num_sequences]
+                            + ["" if math.isnan(v) else repr(float(v)) for v in row.display_values()])
+    return out

@@ -1,0 +1,157 @@
+"""DecHOI inference: trajectory generator -> action generator, batched and seeded.
+
+>>> pipe = DecHOIPipeline.from_pretrained()          # shipped tg.pt / ag.pt
+>>> out = pipe.generate(start, goal, bps, ["lift the box"], sampler="dpm", steps=20, seed=0)
+>>> out["features"].shape, out["features_metric"].shape, out["tg_paths"].shape
+((1, 120, 216), (1, 120, 216), (1, 120, 6))
+
+Units: ``start_features`` are normalised features (as in the training windows);
+``goal_xyz`` is the goal object centroid in the same *normalised* units unless
+``goal_in_metres=True`` (then metres in the window's canonical frame), and
+``trajectories`` (object centroid then root, (B, T, 6)) are normalised.
+:meth:`DecHOIPipeline.normalize` / :meth:`denormalize` convert features.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+
+from dechoi_ros.data.layout import FEATURE_DIM, OBJ_POS, WINDOW
+from dechoi_ros.diffusion.masks import TRAJ_CHANNELS
+from dechoi_ros.diffusion.schedule import DEFAULT_STEPS, make_sampler
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.models.generators import ActionGenerator, Generator, TrajectoryGenerator, build_generator
+from dechoi_ros.settings import ASSETS_DIR
+from dechoi_ros.training.checkpoint import WEIGHTS_FORMAT, float_state_dict, load_checkpoint
+
+CHECKPOINT_DIR = ASSETS_DIR / "checkpoints"
+#: Sampler and steps used when the caller names none (chosen by measurement, docs/results/speed.md).
+DEFAULT_SAMPLER = "dpm"
+
+
+def load_generator(path: str | Path, device: str | torch.device = "cpu") -> tuple[Generator, dict[str, Any]]:
+    """A generator in eval mode from a shipped weights file, and the file's ``meta``."""
+    data = load_checkpoint(path, expect=WEIGHTS_FORMAT)
+    gen = build_generator(data["config"], float_state_dict(data["state_dict"]))
+    return gen.to(device).eval(), dict(data.get("meta", {}))
+
+
+class DecHOIPipeline:
+    """The two generators plus the text encoder they were trained with."""
+
+    def __init__(self, tg: TrajectoryGenerator, ag: ActionGenerator, text_encoder=None,
+                 meta: dict[str, Any] | None = None, device: str | torch.device = "cpu") -> None:
+        if not isinstance(tg, TrajectoryGenerator) or not isinstance(ag, ActionGenerator):
+            raise DechoiError("DecHOIPipeline needs a trajectory generator and an action generator")
+        self.tg, self.ag = tg.eval(), ag.eval()
+        self.device = torch.device(device)
+        self.text_encoder = text_encoder
+        self.meta = dict(meta or {})
+
+    @classmethod
+    def from_pretrained(cls, directory: str | Path | None = None, device: str | torch.device = "cpu",
+                        text_encoder=None) -> "DecHOIPipeline":
+        """Load ``tg.pt`` and ``ag.pt`` from ``directory`` (default: the shipped checkpoints).
+
+        ``text_encoder`` overrides the encoder named in the checkpoints (``minilm`` or ``clip``).
+        """
+        directory = Path(directory) if directory is not None else CHECKPOINT_DIR
+        tg, tg_meta = load_generator(directory / "tg.pt", device)
+        ag, ag_meta = load_generator(directory / "ag.pt", device)
+        names = {m.get("train_config", {}).get("text_encoder", "minilm") for m in (tg_meta, ag_meta)}
+        if len(names) != 1:
+            raise DechoiError(f"{directory}: tg.pt and ag.pt were trained with different text encoders {names}")
+        if text_encoder is None:
+            from dechoi_ros.text import get_text_encoder
+            text_encoder = get_text_encoder(names.pop(), device=device)
+        for gen in (tg, ag):
+            if gen.denoiser.config.text_dim != text_encoder.dim:
+                raise DechoiError(f"{directory}: checkpoints expect {gen.denoiser.config.text_dim}-d text features, "
+                                  f"encoder {text_encoder!r} gives {text_encoder.dim}")
+        return cls(tg, ag, text_encoder, {"tg": tg_meta, "ag": ag_meta}, device)
+
+    # ---------------------------------------------------------------- units
+    def normalize(self, features_metric: torch.Tensor) -> torch.Tensor:
+        """Features in metres (..., 216) -> normalised."""
+        return self.ag.normalize(torch.as_tensor(features_metric, dtype=torch.float32, device=self.device))
+
+    def denormalize(self, features: torch.Tensor) -> torch.Tensor:
+        """Normalised features (..., 216) -> metres for positions."""
+        return self.ag.denormalize(torch.as_tensor(features, dtype=torch.float32, device=self.device))
+
+    def goal_to_normalized(self, goal_xyz_metres: torch.Tensor) -> torch.Tensor:
+        """Goal centroid in metres (B, 3) -> normalised object-position units."""
+        lo, hi = self.ag.feat_lo[OBJ_POS], self.ag.feat_hi[OBJ_POS]
+        return (torch.as_tensor(goal_xyz_metres, dtype=torch.float32, device=self.device) - lo) / (hi - lo) * 2 - 1
+
+    # ------------------------------------------------------------ generation
+    def _check(self, start: torch.Tensor, goal: torch.Tensor, bps: torch.Tensor, texts: list[str]) -> int:
+        b = start.shape[0]
+        if start.ndim != 2 or start.shape[1] != FEATURE_DIM:
+            raise DechoiError(f"start_features must be (B, {FEATURE_DIM}), got {tuple(start.shape)}")
+        if goal.shape != (b, 3):
+            raise DechoiError(f"goal_xyz must be ({b}, 3), got {tuple(goal.shape)}")
+        if bps.shape[0] != b or bps.shape[1:] != (self.ag.denoiser.config.bps_points, 3):
+            raise DechoiError(f"bps must be ({b}, {self.ag.denoiser.config.bps_points}, 3), got {tuple(bps.shape)}")
+        if len(texts) != b:
+            raise DechoiError(f"got {len(texts)} texts for a batch of {b}")
+        for name, value in (("start_features", start), ("goal_xyz", goal), ("bps", bps)):
+            if not torch.isfinite(value).all():
+                raise DechoiError(f"{name} contains NaN or infinite values")
+        return b
+
+    @torch.no_grad()
+    def generate(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str = DEFAULT_SAMPLER,
+                 steps: int | None = None, seed: int = 0, trajectories=None, goal_in_metres: bool = False,
+                 num_frames: int = WINDOW, text_features=None, ag_x0_hook: Callable | None = None,
+                 progress: bool = False) -> dict[str, torch.Tensor]:
+        """Synthesize ``B`` windows.
+
+        Args:
+            start_features: (B, 216) normalised first frame (human and object pose).
+            goal_xyz: (B, 3) goal object centroid at the last frame, normalised (or metres with
+                ``goal_in_metres=True``).
+            bps: (B, 1024, 3) object BPS. texts: B instructions (or ``text_features`` precomputed).
+            sampler, steps: ``ddpm`` / ``ddim`` / ``dpm`` and its number of steps (default per sampler).
+            seed: seeds one ``torch.Generator`` used by both samplers: same inputs, same output.
+            trajectories: optional (B, T, 6) normalised object-centroid + root paths; then the TG is
+                skipped (ground-truth "oracle" paths or linear paths for the Lin-OMOMO baseline).
+            ag_x0_hook: ``hook(x0, x_t, t) -> x0`` on the AG's x0 estimates (reconstruction guidance).
+        Returns:
+            ``features`` (B, T, 216) normalised, ``features_metric`` (B, T, 216) positions in metres,
+            ``tg_paths`` (B, T, 6) normalised paths the AG followed.
+        """
+        dev = self.device
+        start = torch.as_tensor(start_features, dtype=torch.float32, device=dev)
+        goal = torch.as_tensor(goal_xyz, dtype=torch.float32, device=dev)
+        bps = torch.as_tensor(bps, dtype=torch.float32, device=dev)
+        texts = [texts] if isinstance(texts, str) else list(texts)
+        b = self._check(start, goal, bps, texts)
+        if any(not t.strip() for t in texts):
+            raise DechoiError("instruction is empty")
+        if goal_in_metres:
+            goal = self.goal_to_normalized(goal)
+        if text_features is None:
+            if self.text_encoder is None:
+                raise DechoiError("no text encoder: pass text_encoder to from_pretrained or text_features")
+            text_features = self.text_encoder.encode(texts)
+        text_features = text_features.to(dev)
+        gen = torch.Generator(device=dev).manual_seed(int(seed))
+        steps = DEFAULT_STEPS[sampler] if steps is None and sampler in DEFAULT_STEPS else steps
+
+        cond = torch.zeros(b, num_frames, FEATURE_DIM, device=dev)
+        cond[:, 0] = start
+        cond[:, -1, OBJ_POS] = goal
+        if trajectories is None:
+            paths = self.tg.sample(cond, bps, text_features, make_sampler(sampler, steps), gen, progress=progress)
+        else:
+            paths = torch.as_tensor(trajectories, dtype=torch.float32, device=dev)
+            if paths.shape != (b, num_frames, len(TRAJ_CHANNELS)):
+                raise DechoiError(f"trajectories must be ({b}, {num_frames}, 6), got {tuple(paths.shape)}")
+        cond[:, :, list(TRAJ_CHANNELS)] = paths
+        cond[:, 0] = start  # the start frame wins over a path that disagrees with it
+        feats = self.ag.sample(cond, bps, text_features, make_sampler(sampler, steps), gen,
+                               x0_hook=ag_x0_hook, progress=progress)
+        return {"features": feats, "features_metric": self.ag.denormalize(feats), "tg_paths": paths}

@@ -1,0 +1,256 @@
+"""Training loop shared by the TG and the AG.
+
+Adam, EMA weights (``torch.optim.swa_utils.AveragedModel``), gradient clipping,
+a fixed validation loss (same windows, noise steps and noise every time) on
+the test subjects, atomic periodic checkpoints, ``resume`` from ``last.pt``,
+a tqdm bar with the loss, and optional DDP (any backend; gloo on CPU).
+
+A run stops at ``max_steps``, after ``max_minutes`` of this process, on SIGTERM,
+or when a file named ``STOP`` appears in ``out_dir``; it always writes a final
+checkpoint and ``ema.pt`` (the shippable EMA weights).
+"""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.distributed as dist
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+from dechoi_ros.diffusion.schedule import training_scheduler
+from dechoi_ros.models.generators import Generator, make_generator
+from dechoi_ros.text.features import TextFeatures
+from dechoi_ros.training.batches import WindowTensors, collate_windows
+from dechoi_ros.training.checkpoint import TRAIN_FORMAT, atomic_save, load_checkpoint, weights_payload
+from dechoi_ros.training.config import TrainConfig
+from dechoi_ros.training.text_bank import TextBank
+
+
+def diffusion_loss(model: Generator, net, scheduler, batch: dict[str, Any], text: TextFeatures,
+                   generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    """One denoising loss: noise the clean variable at random steps, predict x0, score it.
+
+    ``net`` is the module that runs the denoiser (``model.denoiser`` or its DDP wrapper).
+    """
+    feats = batch["features"]
+    x0 = model.to_x(feats)
+    cond, cmask = model.conditions(feats)
+    b = x0.shape[0]
+    t = torch.randint(0, scheduler.config.num_train_timesteps, (b,), generator=generator)
+    noise = torch.randn(x0.shape, generator=generator)
+    x_t = scheduler.add_noise(x0, noise, t)
+    pred = net(x_t, t, cond, cmask, batch["bps"], text.tokens, text.mask, text.pooled)
+    return model.loss(pred, x0, batch)
+
+
+class Trainer:
+    """Trains one generator; see the module docstring."""
+
+    def __init__(self, config: TrainConfig, train_set, val_set=None, text_bank: TextBank | None = None,
+                 feat_lo: torch.Tensor | None = None, feat_hi: torch.Tensor | None = None,
+                 data_meta: dict[str, Any] | None = None) -> None:
+        self.cfg = config
+        self.rank = dist.get_rank() if dist.is_initialized() else 0
+        self.world = dist.get_world_size() if dist.is_initialized() else 1
+        torch.set_num_threads(max(1, int(config.num_threads)))
+        torch.manual_seed(config.seed)
+        if text_bank is None:
+            raise ValueError("Trainer needs a TextBank of the training and validation instructions")
+        self.train_set, self.val_set, self.bank = train_set, val_set, text_bank
+        self.out_dir = Path(config.out_dir)
+        self.model = make_generator(config.kind, width=config.width, layers=config.layers, heads=config.heads,
+                                    ff_mult=config.ff_mult, dropout=config.dropout, text_mode=config.text_mode,
+                                    text_dim=int(text_bank.tokens.shape[-1]))
+        self.model.loss_weights.update(config.loss_weights)
+        if feat_lo is not None and feat_hi is not None:
+            self.model.set_normalization(feat_lo, feat_hi)
+        self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(config.ema_decay), use_buffers=True)
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=config.lr)
+        self.scheduler = training_scheduler()
+        self.net = self.model.denoiser
+        if self.world > 1:
+            from torch.nn.parallel import DistributedDataParallel
+            self.net = DistributedDataParallel(self.model.denoiser)
+        self.step = 0
+        self.epoch = 0
+        self.pos = 0
+        self.wall_s = 0.0
+        self.history: list[dict[str, float]] = []
+        self.data_meta = dict(data_meta or {})
+        self._stop_signal = False
+
+    # ------------------------------------------------------------------ data
+    def _order(self, epoch: int) -> torch.Tensor:
+        """This rank's window order of ``epoch`` (same permutation on every rank, strided)."""
+        g = torch.Generator().manual_seed(self.cfg.seed * 100003 + epoch)
+        perm = torch.randperm(len(self.train_set), generator=g)
+        return perm[self.rank::self.world]
+
+    def _next_batch(self) -> dict[str, Any]:
+        bs = self.cfg.batch_size
+        order = self._order(self.epoch)
+        if self.pos + bs > len(order):
+            self.epoch, self.pos = self.epoch + 1, 0
+            order = self._order(self.epoch)
+        idx = order[self.pos:self.pos + bs]
+        self.pos += bs
+        return self._gather(self.train_set, idx)
+
+    @staticmethod
+    def _gather(dataset, idx: torch.Tensor) -> dict[str, Any]:
+        if isinstance(dataset, WindowTensors):
+            return dataset.batch(idx)
+        return collate_windows([dataset[int(i)] for i in idx])
+
+    # ------------------------------------------------------------ validation
+    @torch.no_grad()
+    def validate(self, model: Generator | None = None) -> dict[str, float]:
+        """Mean loss on fixed validation windows, steps and noise (comparable across a run)."""
+        if self.val_set is None or len(self.val_set) == 0:
+            return {}
+        model = self.ema.module if model is None else model
+        was_training = model.training
+        model.eval()
+        g = torch.Generator().manual_seed(self.cfg.seed + 7919)
+        n = min(len(self.val_set), self.cfg.val_batches * self.cfg.batch_size)
+        idx_all = torch.linspace(0, len(self.val_set) - 1, n).round().long()
+        sums: dict[str, float] = {}
+        count = 0
+        for start in range(0, n, self.cfg.batch_size):
+            batch = self._gather(self.val_set, idx_all[start:start + self.cfg.batch_size])
+            out = diffusion_loss(model, model.denoiser, self.scheduler, batch, self.bank.lookup(batch["text"]), g)
+            k = len(batch["text"])
+            for key, value in out.items():
+                sums[key] = sums.get(key, 0.0) + float(value) * k
+            count += k
+        model.train(was_training)
+        return {key: value / count for key, value in sums.items()}
+
+    # ----------------------------------------------------------- checkpoints
+    def state(self) -> dict[str, Any]:
+        return {
+            "format": TRAIN_FORMAT, "kind": self.cfg.kind, "config": self.cfg.to_dict(),
+            "generator": self.model.config_dict(), "model": self.model.state_dict(),
+            "ema": self.ema.state_dict(), "optimizer": self.opt.state_dict(), "step": self.step,
+            "epoch": self.epoch, "pos": self.pos, "wall_s": self.wall_s, "history": self.history,
+            "rng": torch.get_rng_state(), "data": self.data_meta,
+        }
+
+    def save(self) -> Path | None:
+        """Write ``last.pt`` (resumable) and ``ema.pt`` (shippable); rank 0 only."""
+        if self.rank != 0:
+            return None
+        path = atomic_save(self.state(), self.out_dir / "last.pt")
+        atomic_save(self.ema_weights(), self.out_dir / "ema.pt")
+        return path
+
+    def ema_weights(self, half: bool = False) -> dict[str, Any]:
+        meta = {"step": self.step, "wall_s": round(self.wall_s, 1), "seed": self.cfg.seed,
+                "train_config": self.cfg.to_dict(), "history": self.history[-400:], "data": self.data_meta}
+        return weights_payload(self.cfg.kind, self.model.config_dict(), self.ema.module.state_dict(), meta, half)
+
+    def load(self, path: str | Path) -> None:
+        data = load_checkpoint(path, expect=TRAIN_FORMAT)
+        if data["kind"] != self.cfg.kind:
+            raise ValueError(f"{path}: checkpoint of a {data['kind']}, training a {self.cfg.kind}")
+        self.model.load_state_dict(data["model"])
+        self.ema.load_state_dict(data["ema"])
+        self.opt.load_state_dict(data["optimizer"])
+        self.step, self.epoch, self.pos = int(data["step"]), int(data["epoch"]), int(data["pos"])
+        self.wall_s = float(data["wall_s"])
+        self.history = list(data["history"])
+        torch.set_rng_state(data["rng"])
+
+    # -------------------------------------------------------------- training
+    def _log(self, record: dict[str, Any]) -> None:
+        self.history.append(record)
+        if self.rank == 0:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            with open(self.out_dir / "log.jsonl", "a") as fh:
+                fh.write(json.dumps(record) + "\n")
+
+    def _on_signal(self, signum, frame) -> None:  # noqa: ARG002
+        self._stop_signal = True
+
+    def _should_stop(self, started: float) -> bool:
+        if self._stop_signal or self.step >= self.cfg.max_steps:
+            return True
+        if self.cfg.max_minutes and (time.time() - started) >= self.cfg.max_minutes * 60:
+            return True
+        return (self.out_dir / "STOP").exists()
+
+    def train(self, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+        """Run until a stop condition; returns the final step, wall time and losses."""
+        last = self.out_dir / "last.pt"
+        if resume and last.is_file():
+            self.load(last)
+        if self.rank == 0 and threading_main():
+            signal.signal(signal.SIGTERM, self._on_signal)
+        self.model.train()
+        started = time.time()
+        seg_start = time.time()
+        last_ckpt = time.time()
+        bar = None
+        if progress and self.rank == 0:
+            from tqdm import tqdm
+            bar = tqdm(total=self.cfg.max_steps, initial=self.step, desc=f"train {self.cfg.kind}",
+                       mininterval=1.0 if sys.stderr.isatty() else 30.0, dynamic_ncols=True)
+        running: dict[str, float] = {}
+        n_running = 0
+        while not self._should_stop(started):
+            batch = self._next_batch()
+            out = diffusion_loss(self.model, self.net, self.scheduler, batch, self.bank.lookup(batch["text"]))
+            self.opt.zero_grad(set_to_none=True)
+            out["loss"].backward()
+            if self.cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)
+            self.opt.step()
+            self.ema.update_parameters(self.model)
+            self.step += 1
+            values = {key: float(value.detach()) for key, value in out.items()}
+            for key, value in values.items():
+                running[key] = running.get(key, 0.0) + value
+            n_running += 1
+            if not math.isfinite(values["loss"]):
+                raise FloatingPointError(f"{self.cfg.kind}: loss became {values['loss']} at step {self.step}")
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{values['loss']:.4f}", refresh=False)
+            if self.step % self.cfg.log_every == 0:
+                now = time.time()
+                self.wall_s += now - seg_start
+                seg_start = now
+                rec = {"step": self.step, "wall_s": round(self.wall_s, 1)}
+                rec.update({f"train_{k}": v / n_running for k, v in running.items()})
+                running, n_running = {}, 0
+                if self.cfg.val_every and self.step % self.cfg.val_every == 0:
+                    rec.update({f"val_{k}": v for k, v in self.validate().items()})
+                    rec.update({f"val_raw_{k}": v for k, v in self.validate(self.model).items()})
+                self._log(rec)
+            due_steps = self.cfg.ckpt_every_steps and self.step % self.cfg.ckpt_every_steps == 0
+            due_time = self.cfg.ckpt_every_minutes and time.time() - last_ckpt >= self.cfg.ckpt_every_minutes * 60
+            if due_steps or due_time:
+                self.wall_s += time.time() - seg_start
+                seg_start = time.time()
+                self.save()
+                last_ckpt = time.time()
+        self.wall_s += time.time() - seg_start
+        final_val = self.validate()
+        self._log({"step": self.step, "wall_s": round(self.wall_s, 1), "final": True,
+                   **{f"val_{k}": v for k, v in final_val.items()}})
+        self.save()
+        if bar is not None:
+            bar.close()
+        return {"step": self.step, "wall_s": self.wall_s, "val": final_val}
+
+
+def threading_main() -> bool:
+    """Signal handlers can only be installed from the main thread."""
+    import threading
+    return threading.current_thread() is threading.main_thread()
