@@ -143,3 +143,14 @@ def test_unreadable_or_empty_mesh_files_raise_object_error_naming_the_file(tmp_p
 def test_missing_mesh_file_raises_object_error(tmp_path):
     with pytest.raises(ObjectError, match="not found.*nothing.obj"):
         load_mesh(tmp_path / "nothing.obj")
+
+
+def test_grasp_heights_follow_the_mesh_height():
+    from dechoi_ros.objects.catalog import grasp_heights
+
+    nominal = make_object("floorlamp")
+    assert grasp_heights("floorlamp", nominal) == pytest.approx(object_spec("floorlamp").grasp_height_range)
+    tall = nominal.copy()
+    tall.apply_transform(np.diag([1.0, 1.0, 1.2, 1.0]))
+    lo, hi = grasp_heights("floorlamp", tall)
+    assert lo == pytest.approx(0.8 * 1.2) and hi <= tall.extents[2]

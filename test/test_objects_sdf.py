@@ -133,3 +133,11 @@ def test_torch_query_matches_numpy_and_is_differentiable():
     assert np.median(cosine) > 0.95  # the gradient points away from the centre, like the true SDF's
     batch = torch.zeros((2, 5, 3), dtype=torch.float32)
     assert sdf.query_torch(batch).shape == (2, 5) and sdf.query_torch(batch).dtype == torch.float32
+
+
+def test_catalog_sdf_is_reused_within_a_process():
+    from dechoi_ros.objects.sdf import catalog_sdf
+
+    first = catalog_sdf("smallbox", resolution=16)
+    assert catalog_sdf("smallbox", resolution=16) is first
+    assert first.query(np.array([[0.0, 0.0, 0.13]]))[0] < -0.1  # the box centre is inside

@@ -23,9 +23,9 @@ def make(**overrides):
 def test_defaults_are_a_standing_mannequin_facing_the_object():
     r = make()
     assert r.human.on_floor and r.human.body_pose.shape == (21, 3) and r.human.betas.shape == (16,)
-    assert r.object_pose.position.tolist() == [0.8, 0.0, 0.0]
+    assert r.object_pose.position.tolist() == [1.2, 0.0, 0.0]
     assert np.allclose(r.object_pose.rotation, np.eye(3))
-    assert r.sampler in ("ddpm", "ddim", "dpm") and r.num_samples == 1
+    assert r.sampler is None and r.num_samples == 1  # None: the pipeline's default
 
 
 @pytest.mark.parametrize("overrides, needle", [
@@ -57,9 +57,9 @@ def test_bad_inputs_raise_one_line_naming_the_value(overrides, needle):
 
 def test_goal_reach_is_measured_from_the_object_start():
     far = MAX_GOAL_DISTANCE - 0.05
-    make(goal=[0.8 + far, 0.0])  # inside
+    make(goal=[1.2 + far, 0.0])  # inside
     with pytest.raises(DechoiError, match="out of reach"):
-        make(goal=[0.8 + MAX_GOAL_DISTANCE + 0.05, 0.0])
+        make(goal=[1.2 + MAX_GOAL_DISTANCE + 0.05, 0.0])
     # the same goal is fine when the object starts next to it
     make(goal=[4.0, 0.0], object_pose={"position": [3.0, 0.0, 0.0]})
 

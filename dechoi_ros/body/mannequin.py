@@ -123,35 +123,46 @@ def skinning_weights(verts: np.ndarray, faces: np.ndarray, J: np.ndarray, plan) 
     return W
 
 
-def joint_regressor(verts: np.ndarray, W: np.ndarray, J: np.ndarray, k: int = 40) -> np.ndarray:
-    """A sparse non-negative regressor (55, V) whose rest output is ``J``.
+def joint_regressor(verts: np.ndarray, faces: np.ndarray, J: np.ndarray, rays: int = 16) -> np.ndarray:
+    """A non-negative regressor (55, V) whose rest output is exactly ``J``.
 
-    Each joint is a convex combination of nearby vertices skinned to it or to
-    its parent, kept close to uniform, so that when shape directions move the
-    surface the joint follows the flesh around it (``J = J_regressor @ v_shaped``).
+    Each joint is the centre of the limb's cross-section: rays leave the joint
+    in opposite pairs perpendicular to its bone, and the joint is written as
+    the convex combination of each pair's exit points (barycentric weights of
+    the hit triangles), averaged over the pairs. When a shape direction moves
+    the surface, the joint follows the flesh around it (``J = J_regressor @ v_shaped``).
     """
-    from scipy.optimize import lsq_linear
+    import trimesh
 
+    mesh = trimesh.Trimesh(verts, faces, process=False)
+    _, axes = _bone_axes(J)
     R = np.zeros((NUM_SMPLX_JOINTS, len(verts)))
+    angles = np.arange(rays // 2) * (np.pi / (rays // 2))
     for j in range(NUM_SMPLX_JOINTS):
-        p = SMPLX_PARENTS[j]
-        if j in _SKINLESS:  # face joints: the head's flesh around them
-            cand = np.nonzero(W[:, 15] > 0.5)[0]
-        else:
-            own = W[:, j] + (W[:, p] if p >= 0 else 0.0)
-            cand = np.nonzero(own > 0.2)[0]
-        order = cand[np.argsort(np.linalg.norm(verts[cand] - J[j], axis=1), kind="stable")]
-        for kk in (k, 2 * k, 4 * k, len(order)):
-            idx = order[:kk]
-            n = len(idx)
-            lam = 100.0
-            A = np.vstack([lam * verts[idx].T, lam * np.ones((1, n)), np.eye(n) / n])
-            b = np.concatenate([lam * J[j], [lam], np.full(n, 1.0 / n**2)])
-            w = lsq_linear(A, b, bounds=(0.0, np.inf), method="bvls").x
-            if np.linalg.norm(verts[idx].T @ w - J[j]) < 5e-4 and abs(w.sum() - 1) < 1e-3:
-                break
-        w[w < 1e-6] = 0.0
-        R[j, idx] = w / w.sum()
+        a = axes[j]
+        u = np.cross(a, [0.0, 0.0, 1.0] if abs(a[2]) < 0.9 else [1.0, 0.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(a, u)
+        dirs = np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v
+        dirs = np.concatenate([dirs, -dirs])
+        origins = np.repeat(J[j][None], len(dirs), axis=0)
+        locs, ray_idx, tri_idx = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
+        hit = {int(r): (locs[i], int(tri_idx[i])) for i, r in enumerate(ray_idx)}
+        row = np.zeros(len(verts))
+        pairs = 0
+        for k in range(rays // 2):
+            if k not in hit or k + rays // 2 not in hit:
+                continue
+            (p1, t1), (p2, t2) = hit[k], hit[k + rays // 2]
+            span = np.linalg.norm(p1 - p2)
+            s = np.linalg.norm(J[j] - p2) / span  # J = s * p1 + (1 - s) * p2
+            for point, tri, weight in ((p1, t1, s), (p2, t2, 1.0 - s)):
+                bary = trimesh.triangles.points_to_barycentric(verts[faces[tri]][None], point[None])[0]
+                np.add.at(row, faces[tri], weight * np.clip(bary, 0.0, None))
+            pairs += 1
+        if pairs == 0:
+            raise RuntimeError(f"joint {j} is outside the mannequin surface")
+        R[j] = row / row.sum()
     return R
 
 
@@ -340,7 +351,7 @@ def build_mannequin() -> dict[str, np.ndarray]:
     inverse = np.empty_like(perm)
     inverse[perm] = np.arange(len(perm))
     verts, W, faces = verts[perm], W[perm], inverse[faces]
-    R = joint_regressor(verts, W, J)
+    R = joint_regressor(verts, faces, J)
     shapedirs = shape_directions(verts, W, J)
     lmk_faces, lmk_bary = _face_landmarks(verts, faces, W)
     dyn_faces = np.tile(lmk_faces[:17][None], (79, 1))
@@ -357,8 +368,8 @@ def build_mannequin() -> dict[str, np.ndarray]:
         "posedirs": np.zeros((len(verts), 3, NUM_POSE_BASIS), dtype=np.float32),
         "hands_componentsl": np.eye(45, dtype=np.float32),
         "hands_componentsr": np.eye(45, dtype=np.float32),
-        "hands_meansl": np.zeros(45, dtype=np.float32),
-        "hands_meansr": np.zeros(45, dtype=np.float32),
+        "hands_meanl": np.zeros(45, dtype=np.float32),
+        "hands_meanr": np.zeros(45, dtype=np.float32),
         "lmk_faces_idx": lmk_faces,
         "lmk_bary_coords": lmk_bary,
         "dynamic_lmk_faces_idx": dyn_faces,

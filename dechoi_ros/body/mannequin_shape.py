@@ -329,15 +329,20 @@ def _to_manifold(verts: np.ndarray, faces: np.ndarray):
     return m
 
 
-def build_surface(J: np.ndarray, body_voxel: float = 0.007, hand_voxel: float = 0.0022,
-                  body_vertices: int = 8400, hand_vertices: int = 1200) -> tuple[np.ndarray, np.ndarray, BodyPlan]:
-    """Mesh the mannequin at rest: (vertices (V, 3), faces (F, 3), the plan of solids)."""
+def build_surface(J: np.ndarray, body_voxel: float = 0.014, hand_voxel: float = 0.0022,
+                  hand_vertices: int = 1000) -> tuple[np.ndarray, np.ndarray, BodyPlan]:
+    """Mesh the mannequin at rest: (vertices (V, 3), faces (F, 3), the plan of solids).
+
+    The body is meshed directly at ``body_voxel`` on a grid symmetric about
+    x = 0 (so both sides get the same density); the hands need a finer grid and
+    are decimated to ``hand_vertices`` each.
+    """
     import trimesh
 
     plan = body_plan(J)
-    lo, hi = np.array([-0.70, -0.01, -0.16]), np.array([0.70, 1.72, 0.23])
+    n = int(np.ceil(0.70 / body_voxel))
+    lo, hi = np.array([-n * body_voxel, -0.01, -0.16]), np.array([n * body_voxel, 1.72, 0.23])
     bv, bf = _grid_mesh(lambda p: body_sdf(plan, p), lo, hi, body_voxel)
-    bv, bf = _decimate(bv, bf, body_vertices)
     union = _to_manifold(bv, bf)
     # The right hand is the mirror image of the left one (the plan is symmetric).
     W = J[20]

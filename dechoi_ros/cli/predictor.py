@@ -35,6 +35,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--seed", type=int, default=0)
     ev.set_defaults(func=_eval)
 
+    sh = verbs.add_parser("ship", help="copy trained weights into the package and write the model card")
+    sh.add_argument("--from", dest="src", type=Path, default=Path("out/predictor"))
+    sh.add_argument("--command", default="", help="the training command, for the model card")
+    sh.set_defaults(func=_ship)
+
+    rep = verbs.add_parser("report", help="write docs/results/predictor_ade_fde.md/.csv")
+    rep.add_argument("--weights", type=Path, default=None)
+    rep.add_argument("--data", type=Path, default=None)
+    rep.add_argument("--out", type=Path, default=Path("docs/results/predictor_ade_fde"))
+    rep.add_argument("--scene-seeds", type=int, default=20, help="procedural scenarios to test on (0 = skip)")
+    rep.add_argument("--threads", type=int, default=1)
+    rep.set_defaults(func=_report)
+
+    bench = verbs.add_parser("bench", help="time one prediction for N counterparts")
+    bench.add_argument("--agents", type=int, default=5)
+    bench.add_argument("--calls", type=int, default=200)
+    bench.add_argument("--threads", type=int, default=1)
+    bench.set_defaults(func=_bench)
+
 
 def _splits(names: list[str]) -> list[str]:
     return list(SPLITS) if "all" in names else names
@@ -76,4 +95,41 @@ def _eval(args: argparse.Namespace) -> int:
         res = evaluate_split(model, split, args.data, args.samples, args.seed)
         r2, r1 = res["min_peds_2"], res["min_peds_1"]
         print(f"{split:8s} {r2['ade']:6.3f} {r2['fde']:6.3f} {r1['ade']:6.3f} {r1['fde']:6.3f}")
+    return 0
+
+
+def _ship(args: argparse.Namespace) -> int:
+    from dechoi_ros.planning.predictor.report import ship
+
+    print(ship(args.src, command=args.command))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    import json
+    import sys
+
+    import torch
+
+    from dechoi_ros.planning.predictor.predictor import DEFAULT_WEIGHTS_DIR
+    from dechoi_ros.planning.predictor.report import benchmark, eth_ucy_table, scene_counterparts, write_results
+
+    torch.set_num_threads(args.threads)
+    rows = eth_ucy_table(args.weights or DEFAULT_WEIGHTS_DIR, args.data)
+    scenes = scene_counterparts(range(args.scene_seeds)) if args.scene_seeds > 0 else None
+    bench = benchmark()
+    write_results(args.out, rows, bench, scenes, command="dechoi " + " ".join(sys.argv[1:]))
+    print(json.dumps({"rows": rows, "scenes": scenes, "bench": bench}, indent=1))
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    import json
+
+    import torch
+
+    from dechoi_ros.planning.predictor.report import benchmark
+
+    torch.set_num_threads(args.threads)
+    print(json.dumps(benchmark(n_agents=args.agents, calls=args.calls), indent=1))
     return 0

@@ -75,6 +75,14 @@ def object_spec(name: str) -> ObjectSpec:
         raise _unknown(name) from None
 
 
+def grasp_heights(name: str, mesh: trimesh.Trimesh) -> tuple[float, float]:
+    """The spec's grasp z range scaled to this mesh's height (for varied or unseen designs)."""
+    spec = object_spec(name)
+    ratio = float(mesh.extents[2]) / spec.nominal_extents[2]
+    lo, hi = spec.grasp_height_range
+    return lo * ratio, min(hi * ratio, float(mesh.extents[2]))
+
+
 def object_centroid(mesh: trimesh.Trimesh) -> np.ndarray:
     """The object position used by features and BPS: the mean of the mesh vertices.
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -136,3 +137,16 @@ def _save_cached(path: Path, values: np.ndarray) -> None:
     tmp = path.with_suffix(f".{os.getpid()}.tmp.npy")
     np.save(tmp, values)
     os.replace(tmp, path)
+
+
+@lru_cache(maxsize=64)
+def catalog_sdf(name: str, style: str = "train", variation_seed: int | None = None,
+                resolution: int = 64) -> ObjectSDF:
+    """The SDF of a catalog object, kept in memory (and on disk) for repeated use by one process.
+
+    Building a 64^3 grid takes 0.2-1.2 s per distinct mesh, so a dataset generator
+    should draw variation seeds from a small pool rather than one per sequence.
+    """
+    from dechoi_ros.objects.catalog import make_object
+
+    return ObjectSDF(make_object(name, style, variation_seed), resolution=resolution)  # type: ignore[arg-type]

@@ -28,143 +28,149 @@ _DI = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
 _DJ = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
 _STEP = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
 
+# Heap keys are int64: f quantised to 1e-6 m in the high bits, the heuristic
+# (mm, capped) in the low 20 bits, so ties on f go to the node nearer the goal
+# (same optimum, far fewer expansions on the plateaus of 8-connected grids)
+# with one integer compare.  Ordering errors are below 1e-6 m; the returned
+# costs are the exact float sums.
+_TIE_BITS = 20
+_TIE_MAX = (1 << _TIE_BITS) - 1
+_NO_BOUND = np.int64(1) << np.int64(62)
+
 
 @njit(cache=True)
-def _less(hk, ht, a, b):
-    return hk[a] < hk[b] or (hk[a] == hk[b] and ht[a] < ht[b])
+def _key(f, h):
+    return (np.int64(np.floor(f * 1e6)) << _TIE_BITS) | np.int64(min(np.floor(h * 1e3), _TIE_MAX))
 
 
 @njit(cache=True)
-def _heap_push(hk, ht, hv, n, key, tie, val):
-    """Binary min-heap on (key, tie) stored in parallel arrays; returns the new size."""
+def _heap_push(hk, hv, n, key, val):
+    """Binary min-heap in two parallel arrays; returns the new size."""
     i = n
-    hk[i] = key
-    ht[i] = tie
-    hv[i] = val
     while i > 0:
         p = (i - 1) >> 1
-        if not _less(hk, ht, i, p):
+        if hk[p] <= key:
             break
-        hk[p], hk[i] = hk[i], hk[p]
-        ht[p], ht[i] = ht[i], ht[p]
-        hv[p], hv[i] = hv[i], hv[p]
+        hk[i] = hk[p]
+        hv[i] = hv[p]
         i = p
+    hk[i] = key
+    hv[i] = val
     return n + 1
 
 
 @njit(cache=True)
-def _heap_pop(hk, ht, hv, n):
+def _heap_pop(hk, hv, n):
     key, val = hk[0], hv[0]
     n -= 1
-    hk[0] = hk[n]
-    ht[0] = ht[n]
-    hv[0] = hv[n]
+    lk, lv = hk[n], hv[n]
     i = 0
     while True:
-        l = 2 * i + 1
-        if l >= n:
+        c = 2 * i + 1
+        if c >= n:
             break
-        c = l
-        if l + 1 < n and _less(hk, ht, l + 1, l):
-            c = l + 1
-        if not _less(hk, ht, c, i):
+        if c + 1 < n and hk[c + 1] < hk[c]:
+            c += 1
+        if lk <= hk[c]:
             break
-        hk[c], hk[i] = hk[i], hk[c]
-        ht[c], ht[i] = ht[i], ht[c]
-        hv[c], hv[i] = hv[i], hv[c]
+        hk[i] = hk[c]
+        hv[i] = hv[c]
         i = c
+    if n > 0:
+        hk[i] = lk
+        hv[i] = lv
     return key, val, n
 
 
 @njit(cache=True)
-def _search(free, extra, hfield, use_field, res, si, sj, gi, gj, di, dj, step, max_cost):
-    """Best-first search; returns (parent array, cost to goal or inf, expanded count)."""
-    h, w = free.shape
-    size = h * w
+def _search(freep, extrap, hfieldp, use_field, res, start, goal, gi, gj, wp, offs, di, dj, step, bound):
+    """Best-first search on the padded flat grid (width ``wp``).
+
+    Returns (parent array, cost to goal or inf, expanded count).
+    """
+    size = freep.shape[0]
     g = np.full(size, np.inf)
     parent = np.full(size, -1, dtype=np.int64)
     closed = np.zeros(size, dtype=np.bool_)
     cap = 8 * size + 1
-    hk = np.empty(cap)
-    ht = np.empty(cap)
+    hk = np.empty(cap, dtype=np.int64)
     hv = np.empty(cap, dtype=np.int64)
-    start = si * w + sj
-    goal = gi * w + gj
     g[start] = 0.0
-    n = _heap_push(hk, ht, hv, 0, 0.0, 0.0, start)
+    n = _heap_push(hk, hv, 0, np.int64(0), start)
     expanded = 0
     while n > 0:
-        key, cur, n = _heap_pop(hk, ht, hv, n)
+        key, cur, n = _heap_pop(hk, hv, n)
         if closed[cur]:
             continue
-        if key >= max_cost:
+        if (key >> _TIE_BITS) >= bound:
             break  # every remaining path costs at least the bound
         closed[cur] = True
         expanded += 1
         if cur == goal:
             return parent, g[goal], expanded
-        ci = cur // w
-        cj = cur - ci * w
+        gc = g[cur]
         for k in range(8):
-            ni = ci + di[k]
-            nj = cj + dj[k]
-            if ni < 0 or ni >= h or nj < 0 or nj >= w or not free[ni, nj]:
+            nb = cur + offs[k]
+            if not freep[nb] or closed[nb]:
                 continue
-            if k >= 4 and (not free[ci + di[k], cj] or not free[ci, cj + dj[k]]):
-                continue
-            nb = ni * w + nj
-            if closed[nb]:
-                continue
-            ng = g[cur] + step[k] * res + extra[ni, nj]
+            if k >= 4 and (not freep[cur + di[k] * wp] or not freep[cur + dj[k]]):
+                continue  # no cutting the corner of an occupied cell
+            ng = gc + step[k] * res + extrap[nb]
             if ng < g[nb]:
                 g[nb] = ng
                 parent[nb] = cur
                 if use_field:
-                    hv_ = hfield[ni, nj]
+                    hval = hfieldp[nb]
                 else:
+                    ni = nb // wp
+                    nj = nb - ni * wp
                     ddi = abs(ni - gi)
                     ddj = abs(nj - gj)
-                    hv_ = (max(ddi, ddj) + (SQRT2 - 1.0) * min(ddi, ddj)) * res
-                # Ties on f go to the node nearer the goal: same optimum, far fewer expansions.
-                # Keys are quantised to 1e-9 m so rounding noise does not defeat the tie rule.
-                n = _heap_push(hk, ht, hv, n, np.floor((ng + hv_) * 1e9) * 1e-9, hv_, nb)
+                    hval = (max(ddi, ddj) + (SQRT2 - 1.0) * min(ddi, ddj)) * res
+                n = _heap_push(hk, hv, n, _key(ng + hval, hval), nb)
     return parent, np.inf, expanded
 
 
 @njit(cache=True)
-def _dijkstra_field(free, res, gi, gj, di, dj, step):
-    """Static (risk-free) path length from every cell to the goal."""
-    h, w = free.shape
-    size = h * w
+def _dijkstra_field(freep, res, goal, wp, offs, di, dj, step):
+    """Static (risk-free) path length from every cell of the padded flat grid to the goal."""
+    size = freep.shape[0]
     dist = np.full(size, np.inf)
     closed = np.zeros(size, dtype=np.bool_)
     cap = 8 * size + 1
-    hk = np.empty(cap)
-    ht = np.zeros(cap)
+    hk = np.empty(cap, dtype=np.int64)
     hv = np.empty(cap, dtype=np.int64)
-    goal = gi * w + gj
     dist[goal] = 0.0
-    n = _heap_push(hk, ht, hv, 0, 0.0, 0.0, goal)
+    n = _heap_push(hk, hv, 0, np.int64(0), goal)
     while n > 0:
-        d, cur, n = _heap_pop(hk, ht, hv, n)
+        _, cur, n = _heap_pop(hk, hv, n)
         if closed[cur]:
             continue
         closed[cur] = True
-        ci = cur // w
-        cj = cur - ci * w
+        d = dist[cur]
         for k in range(8):
-            ni = ci + di[k]
-            nj = cj + dj[k]
-            if ni < 0 or ni >= h or nj < 0 or nj >= w or not free[ni, nj]:
+            nb = cur + offs[k]
+            if not freep[nb] or closed[nb]:
                 continue
-            if k >= 4 and (not free[ci + di[k], cj] or not free[ci, cj + dj[k]]):
+            if k >= 4 and (not freep[cur + di[k] * wp] or not freep[cur + dj[k]]):
                 continue
-            nb = ni * w + nj
             nd = d + step[k] * res
             if nd < dist[nb]:
                 dist[nb] = nd
-                n = _heap_push(hk, ht, hv, n, nd, 0.0, nb)
-    return dist.reshape(h, w)
+                n = _heap_push(hk, hv, n, _key(nd, 0.0), nb)
+    return dist
+
+
+def _padded(grid_shape: tuple[int, int], arr: np.ndarray, fill: float | bool) -> np.ndarray:
+    """A one-cell border around ``arr`` (so the kernels need no bounds checks), flattened."""
+    h, w = grid_shape
+    out = np.full((h + 2, w + 2), fill, dtype=arr.dtype)
+    out[1:-1, 1:-1] = arr
+    return out.ravel()
+
+
+def _offsets(wp: int) -> np.ndarray:
+    return (_DI * wp + _DJ).astype(np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,8 +235,12 @@ def distance_field(grid: SceneGrid, goal: tuple[int, int]) -> np.ndarray:
     reason = _check_cell(grid, goal, "goal")
     if reason:
         raise ValueError(reason)
-    free = np.ascontiguousarray(~grid.occupied)
-    return _dijkstra_field(free, float(grid.resolution), goal[0], goal[1], _DI, _DJ, _STEP)
+    h, w = grid.shape
+    wp = w + 2
+    freep = _padded(grid.shape, ~grid.occupied, False)
+    dist = _dijkstra_field(freep, float(grid.resolution), (goal[0] + 1) * wp + goal[1] + 1, wp, _offsets(wp),
+                           _DI, _DJ, _STEP)
+    return dist.reshape(h + 2, wp)[1:-1, 1:-1].copy()
 
 
 def astar(
@@ -270,18 +280,24 @@ def astar(
     hfield = np.ascontiguousarray(heuristic, dtype=np.float64) if use_field else np.zeros((1, 1))
     if use_field and hfield.shape != shape:
         raise ValueError(f"heuristic shape {hfield.shape} does not match the grid {shape}")
-    free = np.ascontiguousarray(~grid.occupied)
-    parent, cost, expanded = _search(free, extra, hfield, use_field, float(grid.resolution),
-                                     start[0], start[1], goal[0], goal[1], _DI, _DJ, _STEP, float(max_cost))
+    h, w = shape
+    wp = w + 2
+    freep = _padded(shape, ~grid.occupied, False)
+    extrap = _padded(shape, extra, 0.0)
+    hfieldp = _padded(shape, hfield, 0.0) if use_field else np.zeros(1)
+    start_p = (start[0] + 1) * wp + start[1] + 1
+    goal_p = (goal[0] + 1) * wp + goal[1] + 1
+    bound = _NO_BOUND if not np.isfinite(max_cost) else np.int64(np.floor(max_cost * 1e6))
+    parent, cost, expanded = _search(freep, extrap, hfieldp, use_field, float(grid.resolution), start_p, goal_p,
+                                     goal[0] + 1, goal[1] + 1, wp, _offsets(wp), _DI, _DJ, _STEP, bound)
     if not np.isfinite(cost):
         if np.isfinite(max_cost):
             return NoPath(f"no path from {start} to {goal} cheaper than {max_cost:.3f} ({expanded} cells explored)")
         return NoPath(f"goal {goal} is unreachable from start {start} ({expanded} cells explored)")
-    w = shape[1]
-    flat = [goal[0] * w + goal[1]]
-    while flat[-1] != start[0] * w + start[1]:
+    flat = [goal_p]
+    while flat[-1] != start_p:
         flat.append(int(parent[flat[-1]]))
     flat_arr = np.array(flat[::-1], dtype=np.int64)
-    cells = np.stack([flat_arr // w, flat_arr % w], axis=1)
+    cells = np.stack([flat_arr // wp - 1, flat_arr % wp - 1], axis=1)
     return GridPath(cells=cells, points=grid.cell_to_world(cells), cost=float(cost),
                     length_m=path_length(cells, grid.resolution), expanded=int(expanded))

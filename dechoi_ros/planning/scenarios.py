@@ -41,7 +41,7 @@ def _dist_to(cells: np.ndarray, cell: np.ndarray) -> float:
 
 
 def make_scenario(seed: int, n_counterparts: int = 1, resolution: float = 0.05, margin_m: float = 0.3,
-                  radius_m: float = DEFAULT_RADIUS_M, tries: int = 60) -> Scenario:
+                  radius_m: float = DEFAULT_RADIUS_M, tries: int = 300) -> Scenario:
     """Build scenario ``seed`` with ``n_counterparts`` crossing counterparts (deterministic)."""
     rng = np.random.default_rng(seed)
     scene = procedural_scene(seed)

@@ -9,9 +9,9 @@ same field names as the dataclasses below, e.g.::
     object: largebox              # catalog name or a mesh file
     goal: [1.5, 0.5]              # object centroid target x, y [, z] (metres, world)
     human:  {root_position: [0, 0], facing_deg: 0}      # optional; defaults: standing mannequin
-    object_pose: {position: [0.8, 0, 0], rotation: [0, 0, 0]}
-    sampler: ddim
-    steps: 50
+    object_pose: {position: [1.2, 0, 0], rotation: [0, 0, 0]}
+    sampler: dpm                  # ddpm | ddim | dpm; omit for the pipeline default
+    steps: 20
     seed: 0
     num_samples: 1
 
@@ -39,10 +39,10 @@ from dechoi_ros.errors import DechoiError
 #: synthetic training windows (see :func:`measure_goal_reach`), rounded up.
 MAX_GOAL_DISTANCE = 2.5
 SAMPLERS = ("ddpm", "ddim", "dpm")
-DEFAULT_SAMPLER = "ddim"
 NUM_BETAS = 16
-#: Human start default: a standing mannequin 0.8 m behind the object, facing it.
-DEFAULT_OBJECT_POSITION = (0.8, 0.0, 0.0)
+#: Object start default: 1.2 m in front of the default human (at the origin facing +x); training starts
+#: humans 0.9-2.2 m from the object (dechoi_ros.data.synthetic.compose).
+DEFAULT_OBJECT_POSITION = (1.2, 0.0, 0.0)
 
 
 def _array(value: Any, shape: tuple[int, ...] | tuple[tuple[int, ...], ...], what: str) -> np.ndarray:
@@ -153,7 +153,7 @@ class SynthesisRequest:
     goal: Any
     human: HumanState = field(default_factory=HumanState)
     object_pose: ObjectPose = field(default_factory=ObjectPose)
-    sampler: str = DEFAULT_SAMPLER
+    sampler: str | None = None  # None: the pipeline's measured default
     steps: int | None = None
     seed: int = 0
     num_samples: int = 1
@@ -171,7 +171,7 @@ class SynthesisRequest:
         self.object = str(self.object)
         self._check_object()
         self.goal = _array(self.goal, ((2,), (3,)), "goal")
-        if self.sampler not in SAMPLERS:
+        if self.sampler is not None and self.sampler not in SAMPLERS:
             raise DechoiError(f"unknown sampler {self.sampler!r}: choose one of {', '.join(SAMPLERS)}")
         if self.steps is not None:
             if isinstance(self.steps, bool) or int(self.steps) != self.steps or not 1 <= int(self.steps) <= 1000:

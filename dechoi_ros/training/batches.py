@@ -65,6 +65,17 @@ class WindowTensors(Dataset):
         return cls(torch.stack(feats), torch.stack(bps_rows), torch.tensor(bps_index),
                    torch.stack(offsets), texts)
 
+    def save(self, path) -> None:
+        """Store as one ``weights_only``-loadable file (to skip re-reading the dataset on resume)."""
+        from dechoi_ros.training.checkpoint import atomic_save
+        atomic_save({"format": "dechoi-windows-1", "features": self.features, "bps_table": self.bps_table,
+                     "bps_index": self.bps_index, "rest_offsets": self.rest_offsets, "texts": self.texts}, path)
+
+    @classmethod
+    def load(cls, path) -> "WindowTensors":
+        d = torch.load(path, map_location="cpu", weights_only=True)
+        return cls(d["features"], d["bps_table"], d["bps_index"], d["rest_offsets"], d["texts"])
+
     def __len__(self) -> int:
         return self.features.shape[0]
 

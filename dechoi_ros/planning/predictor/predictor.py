@@ -72,6 +72,9 @@ class SocialSTGCNNPredictor:
 
     ``weights``: a state_dict file, a split name (``"eth"`` .. ``"zara2"``: the
     shipped leave-one-out models) or None for the shipped default.
+    ``gaussian=True`` makes :meth:`predict` return
+    :class:`~dechoi_ros.planning.prediction.GaussianPrediction` objects (the
+    planner's Gaussian risk map) instead of mean paths.
     """
 
     obs_len = OBS_LEN
@@ -79,7 +82,7 @@ class SocialSTGCNNPredictor:
     step_s = STEP_S
 
     def __init__(self, weights: str | Path | None = None, num_samples: int = 20,
-                 seed: int | None = 0):
+                 seed: int | None = 0, gaussian: bool = False):
         path = _weights_path(weights)
         if not path.exists():
             raise DechoiError(f"{path}: predictor weights not found")
@@ -91,6 +94,7 @@ class SocialSTGCNNPredictor:
         self.model.eval()
         self.weights = path
         self.num_samples = num_samples
+        self.gaussian = gaussian
         self._gen = torch.Generator()
         if seed is not None:
             self._gen.manual_seed(seed)
@@ -121,8 +125,14 @@ class SocialSTGCNNPredictor:
         return self.model(rel, graph), last
 
     # -- outputs ------------------------------------------------------------
-    def predict(self, histories: Sequence[np.ndarray]) -> list[np.ndarray]:
-        """Mean future path of every agent: a list of ``(12, 2)`` world positions, 0.4 s apart."""
+    def predict(self, histories: Sequence[np.ndarray]) -> list:
+        """Mean future path of every agent: a list of ``(12, 2)`` world positions, 0.4 s apart
+        (a list of ``GaussianPrediction`` when built with ``gaussian=True``)."""
+        if self.gaussian:
+            from dechoi_ros.planning.prediction import GaussianPrediction
+
+            means, covs = self.predict_gaussian(histories)
+            return [GaussianPrediction(m, c) for m, c in zip(means, covs)]
         params, last = self.params(histories)
         means = last[:, None] + np.cumsum(params[..., :2].numpy().astype(np.float64), axis=1)
         return list(means)

@@ -1,0 +1,25 @@
+# Action generator (full object and human pose along the paths). `dechoi train ag --config config/train_ag.yaml`
+kind: ag
+data_dir: ""              # dataset folder; pass --data DIR
+out_dir: runs/ag
+# denoiser: 4 layers, 4 heads (paper); width 128 measured ~0.9 s/step (batch 32) on one shared CPU core
+width: 128
+layers: 4
+heads: 4
+ff_mult: 2
+dropout: 0.1
+text_mode: cross          # cross-attention over text tokens; "token" = pooled text as an extra token (ablation)
+text_encoder: minilm      # minilm (offline default) or clip
+lr: 1.0e-4
+batch_size: 32
+grad_clip: 1.0
+ema_decay: 0.999
+loss_weights: {l1: 1.0, fk: 1.0}
+max_steps: 200000
+max_minutes: 0            # 0 = no time limit
+ckpt_every_minutes: 4
+val_every: 250
+val_batches: 4
+log_every: 25
+seed: 0
+num_threads: 1

@@ -1,0 +1,86 @@
+"""``dechoi demo``: the main job. Synthesize one interaction on the shipped checkpoints and write
+the npz, a GLB scene, a GIF of the motion and a PNG contact sheet."""
+from __future__ import annotations
+
+import argparse
+
+DEFAULT_INSTRUCTION = "Lift the box, move the box, and put down the box."
+CHECKPOINTS_ENV = "DECHOI_CHECKPOINTS"
+
+
+def add_generation_options(parser: argparse.ArgumentParser) -> None:
+    """Options shared by ``demo`` and ``synthesize``."""
+    parser.add_argument("--checkpoints", metavar="DIR", default=None,
+                        help=f"folder with tg.pt and ag.pt (default: ${CHECKPOINTS_ENV} or the shipped ones)")
+    parser.add_argument("--out", metavar="DIR", default="out/demo", help="output folder (default: out/demo)")
+    parser.add_argument("--no-render", action="store_true", help="write only the npz and GLB (no GIF/PNG)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("demo", help="synthesize an interaction from an instruction and a goal (main job)",
+                              description=__doc__)
+    p.add_argument("--instruction", default=DEFAULT_INSTRUCTION, help="what the person does (quoted)")
+    p.add_argument("--object", default="largebox", help="catalog object name or a mesh file (default: largebox)")
+    p.add_argument("--goal", nargs="+", type=float, default=[1.5, 0.5], metavar="X",
+                   help="goal of the object centroid: X Y [Z] in metres (default: 1.5 0.5)")
+    p.add_argument("--object-position", nargs="+", type=float, default=None, metavar="X",
+                   help="object start translation X Y [Z] (default: 1.2 0 0, in front of the person)")
+    p.add_argument("--human-position", nargs=2, type=float, default=None, metavar=("X", "Y"),
+                   help="pelvis start X Y; the person stands on the floor (default: 0 0)")
+    p.add_argument("--facing", type=float, default=0.0, help="heading of the person in degrees from +x")
+    p.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"), default=None,
+                   help="sampler (default: the pipeline's measured choice)")
+    p.add_argument("--steps", type=int, default=None, help="denoising steps (default per sampler)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--num-samples", type=int, default=1)
+    add_generation_options(p)
+    p.set_defaults(func=handler)
+
+
+def handler(args: argparse.Namespace) -> int:
+    from dechoi_ros.synthesis.request import SynthesisRequest
+
+    data = {"instruction": args.instruction, "object": args.object, "goal": args.goal, "seed": args.seed,
+            "num_samples": args.num_samples, "steps": args.steps,
+            "human": {"root_position": args.human_position, "facing_deg": args.facing}}
+    if args.object_position is not None:
+        data["object_pose"] = {"position": args.object_position}
+    if args.sampler is not None:
+        data["sampler"] = args.sampler
+    return run_request(SynthesisRequest.from_dict(data, source="dechoi demo"), args)
+
+
+def run_request(request, args: argparse.Namespace) -> int:
+    """Synthesize ``request`` and write its files; prints where they are and the wall time."""
+    import os
+    import time
+
+    import torch
+
+    from dechoi_ros.synthesis.api import load_pipeline, synthesize
+    from dechoi_ros.synthesis.outputs import write_outputs
+
+    torch.set_num_threads(max(1, min(4, os.cpu_count() or 1)))
+    t0 = time.perf_counter()
+    pipeline = load_pipeline(args.checkpoints or os.environ.get(CHECKPOINTS_ENV) or None)
+    t_load = time.perf_counter() - t0
+    result = synthesize(request, pipeline=pipeline, progress=not args.quiet)
+    t_synth = time.perf_counter() - t0 - t_load
+    kinds = ("npz", "glb") if args.no_render else ("npz", "glb", "gif", "png")
+    written = write_outputs(result, args.out, kinds)
+    total = time.perf_counter() - t0
+    items = result if isinstance(result, list) else [result]
+    for item in items:
+        contact = item.hand_contact()
+        end = item.object_centroids()[-1]
+        goal = item.metadata["goal_centroid"]
+        err = float(((end - goal) ** 2).sum() ** 0.5) * 100 if len(goal) == 3 else float("nan")
+        print(f"'{item.instruction}' with {item.obj_name}: {item.num_frames} frames, "
+              f"hand contact {100 * contact.mean():.0f}% of frames, object end {err:.1f} cm from the goal")
+    for kind, paths in written.items():
+        for path in paths:
+            print(f"wrote {kind}: {path}")
+    print(f"wall time: {total:.1f} s (load {t_load:.1f} s, synthesis {t_synth:.1f} s, "
+          f"files {total - t_load - t_synth:.1f} s; sampler {items[0].metadata['sampler']}, steps {items[0].metadata['steps']})")
+    return 0

@@ -1,0 +1,87 @@
+"""``dechoi train tg|ag``: train the trajectory or the action generator.
+
+Examples::
+
+    dechoi train tg --config config/train_tg.yaml --data data_cache/synthetic
+    dechoi train ag --config config/train_ag.yaml --resume --max-minutes 60
+    torchrun --nproc_per_node 2 --no-python dechoi train ag --config config/train_ag.yaml --ddp
+
+A run writes ``last.pt`` (resumable), ``ema.pt`` (shippable EMA weights) and
+``log.jsonl`` (losses) to ``out_dir``; touch ``out_dir/STOP`` to end it cleanly.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("train", help="train the trajectory (tg) or action (ag) generator",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("kind", choices=("tg", "ag"), help="which generator")
+    p.add_argument("--config", required=True, help="training YAML (config/train_tg.yaml, config/train_ag.yaml)")
+    p.add_argument("--data", help="dataset folder (overrides data_dir of the config)")
+    p.add_argument("--out", help="output folder (overrides out_dir of the config)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt if it exists")
+    p.add_argument("--max-steps", type=int, help="stop after this many optimizer steps in total")
+    p.add_argument("--max-minutes", type=float, help="stop after this many minutes of this process")
+    p.add_argument("--threads", type=int, help="torch intra-op threads (default: num_threads of the config)")
+    p.add_argument("--seed", type=int, help="seed (overrides the config)")
+    p.add_argument("--ddp", action="store_true", help="join a torch.distributed group set up by torchrun")
+    p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    p.set_defaults(func=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import torch
+
+    from dechoi_ros.errors import DechoiError
+    from dechoi_ros.training.config import TrainConfig
+
+    cfg = TrainConfig.from_yaml(args.config, data_dir=args.data, out_dir=args.out, max_steps=args.max_steps,
+                                max_minutes=args.max_minutes, num_threads=args.threads, seed=args.seed)
+    if cfg.kind != args.kind:
+        raise DechoiError(f"{args.config} configures a {cfg.kind}, not a {args.kind}")
+    if not cfg.data_dir:
+        raise DechoiError(f"{args.config}: no data_dir; pass --data DIR")
+    torch.set_num_threads(max(1, cfg.num_threads))
+    rank = 0
+    if args.ddp:
+        from dechoi_ros.training.distributed import init_from_env
+        rank, _ = init_from_env()
+    try:
+        summary = run_training(cfg, resume=args.resume, progress=not args.no_progress and rank == 0)
+    finally:
+        if args.ddp:
+            from dechoi_ros.training.distributed import shutdown
+            shutdown()
+    if rank == 0:
+        print(json.dumps({"kind": cfg.kind, "out_dir": str(Path(cfg.out_dir)), **summary}, default=float))
+    return 0
+
+
+def run_training(cfg, resume: bool = False, progress: bool = True) -> dict:
+    """Load data, encode the instructions once, train; the summary of :meth:`Trainer.train`."""
+    from pathlib import Path
+
+    from dechoi_ros.text import get_text_encoder
+    from dechoi_ros.training.data import load_training_data
+    from dechoi_ros.training.text_bank import TextBank
+    from dechoi_ros.training.trainer import Trainer
+
+    data = load_training_data(cfg.data_dir)
+    texts = data.train.texts + ([] if data.val is None else data.val.texts)
+    bank_path = Path(cfg.out_dir) / f"text_bank_{cfg.text_encoder}.pt"
+    bank = None
+    if bank_path.is_file():
+        cached = TextBank.load(bank_path)
+        if set(texts) <= set(cached.texts):
+            bank = cached
+    if bank is None:
+        bank = TextBank.build(get_text_encoder(cfg.text_encoder), texts)
+        bank.save(bank_path)
+    meta = dict(data.meta, text_encoder=cfg.text_encoder, distinct_texts=len(bank.texts))
+    trainer = Trainer(cfg, data.train, data.val, bank, data.feat_lo, data.feat_hi, data_meta=meta)
+    return trainer.train(resume=resume, progress=progress)

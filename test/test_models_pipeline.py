@@ -1,0 +1,98 @@
+"""DecHOIPipeline: TG -> AG, batched, seeded, conditions honoured, oracle paths, units."""
+import pytest
+import torch
+
+from dechoi_ros.data.layout import OBJ_POS, ROOT_POS
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.models.generators import make_generator
+from dechoi_ros.models.pipeline import DecHOIPipeline
+from dechoi_ros.training.checkpoint import atomic_save, weights_payload
+from gen_fixtures import random_text_bank, window_tensors
+
+TINY = dict(width=32, layers=1, heads=2, text_dim=16, dropout=0.0, obj_dim=16)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    torch.manual_seed(0)
+    data, lo, hi = window_tensors(3, frames=120)
+    tg, ag = make_generator("tg", **TINY), make_generator("ag", **TINY)
+    for g in (tg, ag):
+        g.set_normalization(lo, hi)
+    batch = data.batch(torch.arange(3))
+    text = random_text_bank().lookup(batch["text"])
+    return DecHOIPipeline(tg, ag), batch, text
+
+
+def _gen(pipe, batch, text, **kw):
+    feats = batch["features"]
+    args = dict(sampler="dpm", steps=4, seed=0, text_features=text)
+    args.update(kw)
+    return pipe.generate(feats[:, 0], feats[:, -1, OBJ_POS], batch["bps"], batch["text"], **args)
+
+
+def test_output_shapes_units_and_conditions(setup):
+    pipe, batch, text = setup
+    out = _gen(pipe, batch, text)
+    feats = batch["features"]
+    assert out["features"].shape == (3, 120, 216) and out["tg_paths"].shape == (3, 120, 6)
+    assert torch.equal(out["features"][:, 0], feats[:, 0])
+    assert torch.equal(out["features"][:, -1, OBJ_POS], feats[:, -1, OBJ_POS])
+    # the AG followed the TG's paths exactly
+    assert torch.equal(out["features"][..., OBJ_POS], out["tg_paths"][..., :3])
+    assert torch.equal(out["features"][..., ROOT_POS], out["tg_paths"][..., 3:])
+    assert torch.allclose(out["features_metric"], pipe.denormalize(out["features"]))
+
+
+def test_same_seed_same_motion_other_seed_other_motion(setup):
+    pipe, batch, text = setup
+    a, b, c = (_gen(pipe, batch, text, seed=s)["features"] for s in (1, 1, 2))
+    assert torch.equal(a, b) and not torch.equal(a, c)
+
+
+def test_given_trajectories_skip_the_tg(setup):
+    pipe, batch, text = setup
+    gt_paths = batch["features"][..., [0, 1, 2, 12, 13, 14]]
+    out = _gen(pipe, batch, text, trajectories=gt_paths, sampler="ddim")
+    assert torch.equal(out["tg_paths"], gt_paths)
+    assert torch.equal(out["features"][:, 1:, ROOT_POS], gt_paths[:, 1:, 3:])
+
+
+def test_goal_in_metres_matches_the_normalised_goal(setup):
+    pipe, batch, text = setup
+    goal_n = batch["features"][:, -1, OBJ_POS]
+    goal_m = pipe.denormalize(batch["features"][:, -1])[:, OBJ_POS]
+    a = _gen(pipe, batch, text)["features"]
+    b = pipe.generate(batch["features"][:, 0], goal_m, batch["bps"], batch["text"], sampler="dpm", steps=4,
+                      seed=0, goal_in_metres=True, text_features=text)["features"]
+    assert torch.allclose(a, b, atol=1e-5)
+    assert torch.allclose(b[:, -1, OBJ_POS], goal_n, atol=1e-5)
+
+
+def test_bad_requests_raise_dechoi_errors(setup):
+    pipe, batch, text = setup
+    feats = batch["features"]
+    bad = feats[:, 0].clone()
+    bad[0, 5] = float("nan")
+    with pytest.raises(DechoiError, match="NaN"):
+        pipe.generate(bad, feats[:, -1, OBJ_POS], batch["bps"], batch["text"], text_features=text)
+    with pytest.raises(DechoiError, match="goal_xyz"):
+        pipe.generate(feats[:, 0], feats[:2, -1, OBJ_POS], batch["bps"], batch["text"], text_features=text)
+    with pytest.raises(DechoiError, match="empty"):
+        pipe.generate(feats[:, 0], feats[:, -1, OBJ_POS], batch["bps"], ["a", " ", "b"], text_features=text)
+    with pytest.raises(DechoiError, match="unknown sampler"):
+        _gen(pipe, batch, text, sampler="heun")
+
+
+@pytest.mark.slow  # loads the real MiniLM encoder (~10 s)
+def test_from_pretrained_with_the_bundled_text_encoder(tmp_path):
+    data, lo, hi = window_tensors(1, frames=120)
+    for kind in ("tg", "ag"):
+        g = make_generator(kind, **dict(TINY, text_dim=384))
+        g.set_normalization(lo, hi)
+        atomic_save(weights_payload(kind, g.config_dict(), g.state_dict(),
+                                    {"train_config": {"text_encoder": "minilm"}}, half=True), tmp_path / f"{kind}.pt")
+    pipe = DecHOIPipeline.from_pretrained(tmp_path)
+    f = data.features
+    out = pipe.generate(f[:, 0], f[:, -1, OBJ_POS], data.bps_table[:1], ["lift the box"], sampler="ddim", steps=3)
+    assert out["features"].shape == (1, 120, 216) and torch.isfinite(out["features"]).all()
