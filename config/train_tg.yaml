@@ -10,7 +10,8 @@ ff_mult: 2
 dropout: 0.1
 text_mode: cross          # cross-attention over text tokens; "token" = pooled text as an extra token (ablation)
 text_encoder: minilm      # minilm (offline default) or clip
-lr: 1.0e-4
+lr: 3.0e-4                 # paper: 1e-4; raised (with warm-up) for the ~1-2k-step CPU budget of the shipped run
+warmup_steps: 200
 batch_size: 32
 grad_clip: 1.0
 ema_decay: 0.999

@@ -84,7 +84,6 @@ def test_bad_requests_raise_dechoi_errors(setup):
         _gen(pipe, batch, text, sampler="heun")
 
 
-@pytest.mark.slow  # loads the real MiniLM encoder (~10 s)
 def test_from_pretrained_with_the_bundled_text_encoder(tmp_path):
     data, lo, hi = window_tensors(1, frames=120)
     for kind in ("tg", "ag"):

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dechoi_ros.errors import ObjectError
 from dechoi_ros.objects import catalog
@@ -67,10 +69,9 @@ def test_open_containers_are_open():
 
 @pytest.mark.parametrize("name", OBJECT_NAMES)
 def test_variation_is_deterministic_by_seed_and_differs_across_seeds(name):
-    first = make_object(name, "train", 3).vertices.copy()
-    catalog._cached_object.cache_clear()
-    again = make_object(name, "train", 3).vertices
-    np.testing.assert_array_equal(first, again)
+    first = make_object(name, "train", 3).vertices
+    rebuilt = catalog._cached_object.__wrapped__(name, "train", 3).vertices  # built afresh, not from the cache
+    np.testing.assert_array_equal(first, rebuilt)
     nominal = make_object(name).extents
     other = make_object(name, "train", 4).extents
     assert not np.allclose(make_object(name, "train", 3).extents, nominal, atol=1e-3)
@@ -154,3 +155,12 @@ def test_grasp_heights_follow_the_mesh_height():
     tall.apply_transform(np.diag([1.0, 1.0, 1.2, 1.0]))
     lo, hi = grasp_heights("floorlamp", tall)
     assert lo == pytest.approx(0.8 * 1.2) and hi <= tall.extents[2]
+
+
+@settings(max_examples=20, deadline=None)
+@given(name=st.sampled_from(OBJECT_NAMES), style=st.sampled_from(STYLES), seed=st.integers(0, 2**31 - 1))
+def test_any_variation_seed_gives_one_closed_body_on_the_floor(name, style, seed):
+    mesh = make_object(name, style, seed)
+    assert mesh.is_watertight and mesh.volume > 0
+    assert len(mesh.split(only_watertight=False)) == 1
+    assert mesh.bounds[0][2] == pytest.approx(0.0, abs=1e-9)

@@ -141,3 +141,11 @@ def test_catalog_sdf_is_reused_within_a_process():
     first = catalog_sdf("smallbox", resolution=16)
     assert catalog_sdf("smallbox", resolution=16) is first
     assert first.query(np.array([[0.0, 0.0, 0.13]]))[0] < -0.1  # the box centre is inside
+
+
+def test_default_grid_resolves_a_thin_lamp_pole():
+    lamp = make_object("floorlamp")
+    sdf = ObjectSDF(lamp)
+    pole = np.array([[0.0, 0.0, z] for z in (0.4, 0.8, 1.2)])
+    assert (sdf.query(pole) < 0).all()  # the 1.3 cm pole is inside, not smoothed away
+    assert (sdf.query(pole + [0.05, 0.0, 0.0]) > 0.02).all()

@@ -22,6 +22,7 @@ from dechoi_ros.body.mannequin_shape import (
     LEFT_HAND_START, NUM_SMPLX_JOINTS, RIGHT_HAND_START, SMPLX_PARENTS, build_surface, leaf_tips55,
     rest_joints55,
 )
+from dechoi_ros.body.vertex_sets import VERTEX_SET_NAMES, vertex_sets_from_weights  # noqa: F401
 from dechoi_ros.settings import ASSETS_DIR
 
 MANNEQUIN_DIR = ASSETS_DIR / "mannequin"
@@ -31,7 +32,6 @@ NUM_SHAPE_COMPONENTS = 400
 NUM_BETAS = 16
 NUM_POSE_BASIS = (NUM_SMPLX_JOINTS - 1) * 9
 VERTEX_SET_PREFIX = "vertex_set_"
-VERTEX_SET_NAMES = ("left_hand", "right_hand", "hands", "left_foot", "right_foot", "feet", "body")
 
 #: smplx's fixed vertex indices of SMPL-X landmarks (smplx/vertex_ids.py), placed on our mesh so that
 #: the extra joints smplx appends (nose, eyes, ears, finger tips, toes, heels) land where their names say.
@@ -90,6 +90,22 @@ def _adjacency(faces: np.ndarray, n: int):
     return A, deg
 
 
+#: Smoothing iterations of the skinning weights over the mesh.
+SKIN_SMOOTHING = 25
+
+
+def _merge_siblings(W: np.ndarray, siblings: list[tuple[int, int, int]]) -> np.ndarray:
+    """Flesh shared by two siblings (the crotch between the thighs, the webs between fingers) follows
+    their parent instead: split between the siblings it would tear when they move apart."""
+    W = W.copy()
+    for j, a, b in siblings:
+        shared = np.minimum(W[:, a], W[:, b])
+        W[:, j] += 2.0 * shared
+        W[:, a] -= shared
+        W[:, b] -= shared
+    return W
+
+
 def skinning_weights(verts: np.ndarray, faces: np.ndarray, J: np.ndarray, plan) -> np.ndarray:
     """Linear-blend-skinning weights (V, 55).
 
@@ -116,8 +132,12 @@ def skinning_weights(verts: np.ndarray, faces: np.ndarray, J: np.ndarray, plan) 
     W = np.exp(logits)
     W /= W.sum(axis=1, keepdims=True)
     A, deg = _adjacency(faces, len(verts))
-    for _ in range(10):
+    siblings = [(j, a, b) for j in range(NUM_SMPLX_JOINTS) for a in kids[j] for b in kids[j]
+                if a < b and a not in _SKINLESS and b not in _SKINLESS]
+    for _ in range(SKIN_SMOOTHING):
+        W = _merge_siblings(W, siblings)
         W = 0.5 * W + 0.5 * (A @ W) / deg[:, None]
+    W = _merge_siblings(W, siblings)
     W[W < 1e-3] = 0.0
     W /= W.sum(axis=1, keepdims=True)
     return W
@@ -184,14 +204,14 @@ def _shape_specs() -> list[dict]:
                                      14: 0.06, 7: 0.02, 8: 0.02, 20: 0.03, 21: 0.03}},
         {"name": "legs_vs_torso", "offset": {**{j: 0.05 for j in legs_upper + legs_lower}, **{j: -0.04 for j in spine}}},
         {"name": "arm_length", "offset": {j: 0.06 for j in arms}},
-        {"name": "shoulder_width", "offset": {16: 0.14, 17: 0.14}, "radial": {9: 0.03}},
-        {"name": "hip_width", "offset": {1: 0.14, 2: 0.14}, "radial": {0: 0.05}},
+        {"name": "shoulder_width", "offset": {16: (0.14, 0.0, 0.0), 17: (0.14, 0.0, 0.0)}, "radial": {9: 0.03}},
+        {"name": "hip_width", "offset": {1: (0.14, 0.0, 0.0), 2: (0.14, 0.0, 0.0)}, "radial": {0: 0.05}},
         {"name": "belly", "field": "belly"},
         {"name": "head_size", "offset": {15: 0.06, 22: 0.06, 23: 0.06, 24: 0.06}, "radial": {15: 0.06, 12: 0.03}},
         {"name": "torso_length", "offset": {j: 0.05 for j in spine}},
         {"name": "thigh_girth", "radial": {1: 0.09, 2: 0.09}},
         {"name": "arm_girth", "radial": {j: 0.09 for j in (16, 17, 18, 19)}},
-        {"name": "neck_length", "offset": {12: 0.10, 15: 0.12}},
+        {"name": "neck_length", "offset": {12: 0.05, 15: 0.06}},
         {"name": "foot_length", "offset": {10: 0.08, 11: 0.08}, "radial": {}},
         {"name": "hand_size", "offset": {j: 0.07 for j in hand_offsets}, "radial": {j: 0.07 for j in hands}},
         {"name": "chest_depth", "field": "chest"},
@@ -245,7 +265,7 @@ def shape_direction(spec: dict, verts: np.ndarray, W: np.ndarray, J: np.ndarray)
     for j in range(NUM_SMPLX_JOINTS):  # parents precede children in SMPLX_PARENTS
         p = SMPLX_PARENTS[j]
         base = np.zeros(3) if p < 0 else J[p]
-        dJ[j] = (0.0 if p < 0 else dJ[p]) + offsets.get(j, 0.0) * (J[j] - base)
+        dJ[j] = (0.0 if p < 0 else dJ[p]) + np.asarray(offsets.get(j, 0.0)) * (J[j] - base)
     ends, axis = _bone_axes(J)
     kids = _children(SMPLX_PARENTS)
     tips = leaf_tips55(J)
@@ -255,7 +275,7 @@ def shape_direction(spec: dict, verts: np.ndarray, W: np.ndarray, J: np.ndarray)
             continue
         c = _PRIMARY_CHILD.get(j, kids[j][0] if kids[j] else -1)
         if j in tips or c is None or c < 0:
-            d_end = dJ[j] + offsets.get(j, 0.0) * (ends[j] - J[j])
+            d_end = dJ[j] + np.asarray(offsets.get(j, 0.0)) * (ends[j] - J[j])
         else:
             d_end = dJ[c]
         L = np.linalg.norm(ends[j] - J[j])
@@ -318,20 +338,6 @@ def _landmark_permutation(verts: np.ndarray, W: np.ndarray, J: np.ndarray) -> np
     return perm
 
 
-def _vertex_sets(W: np.ndarray) -> dict[str, np.ndarray]:
-    """Named vertex sets from the skinning weights (hands: wrist + fingers; feet: ankle + toes)."""
-    left_hand = W[:, [20] + list(range(25, 40))].sum(axis=1) > 0.5
-    right_hand = W[:, [21] + list(range(40, 55))].sum(axis=1) > 0.5
-    left_foot = W[:, [7, 10]].sum(axis=1) > 0.5
-    right_foot = W[:, [8, 11]].sum(axis=1) > 0.5
-    idx = lambda m: np.nonzero(m)[0].astype(np.int64)  # noqa: E731
-    return {
-        "left_hand": idx(left_hand), "right_hand": idx(right_hand), "hands": idx(left_hand | right_hand),
-        "left_foot": idx(left_foot), "right_foot": idx(right_foot), "feet": idx(left_foot | right_foot),
-        "body": np.arange(len(W), dtype=np.int64),
-    }
-
-
 def _face_landmarks(verts: np.ndarray, faces: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """51 static face landmarks (faces on the front of the head, barycentric centres)."""
     centres = verts[faces].mean(axis=1)
@@ -376,7 +382,7 @@ def build_mannequin() -> dict[str, np.ndarray]:
         "dynamic_lmk_bary_coords": dyn_bary,
         "shape_names": np.array(SHAPE_NAMES),
     }
-    for name, idx in _vertex_sets(W).items():
+    for name, idx in vertex_sets_from_weights(W).items():
         data[VERTEX_SET_PREFIX + name] = idx
     return data
 

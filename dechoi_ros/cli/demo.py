@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+KINDS = ("npz", "glb", "gif", "png")  # as dechoi_ros.synthesis.outputs.KINDS (not imported: --help stays fast)
 DEFAULT_INSTRUCTION = "Lift the box, move the box, and put down the box."
 CHECKPOINTS_ENV = "DECHOI_CHECKPOINTS"
 
@@ -13,7 +14,12 @@ def add_generation_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoints", metavar="DIR", default=None,
                         help=f"folder with tg.pt and ag.pt (default: ${CHECKPOINTS_ENV} or the shipped ones)")
     parser.add_argument("--out", metavar="DIR", default="out/demo", help="output folder (default: out/demo)")
-    parser.add_argument("--no-render", action="store_true", help="write only the npz and GLB (no GIF/PNG)")
+    parser.add_argument("--name", default="interaction",
+                        help="file stem: NAME.npz, NAME.glb, NAME.gif, NAME_contact_sheet.png (default: interaction)")
+    parser.add_argument("--formats", nargs="+", choices=KINDS, default=list(KINDS),
+                        help="which files to write (default: all of npz glb gif png)")
+    parser.add_argument("--gif-step", type=int, default=2, metavar="N",
+                        help="draw every N-th frame in the GIF (default 2: 60 pictures, played in real time)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -67,15 +73,13 @@ def run_request(request, args: argparse.Namespace) -> int:
     t_load = time.perf_counter() - t0
     result = synthesize(request, pipeline=pipeline, progress=not args.quiet)
     t_synth = time.perf_counter() - t0 - t_load
-    kinds = ("npz", "glb") if args.no_render else ("npz", "glb", "gif", "png")
-    written = write_outputs(result, args.out, kinds)
+    written = write_outputs(result, args.out, tuple(args.formats), stem=args.name, gif_step=max(1, args.gif_step))
     total = time.perf_counter() - t0
     items = result if isinstance(result, list) else [result]
     for item in items:
         contact = item.hand_contact()
         end = item.object_centroids()[-1]
-        goal = item.metadata["goal_centroid"]
-        err = float(((end - goal) ** 2).sum() ** 0.5) * 100 if len(goal) == 3 else float("nan")
+        err = 100.0 * float(((end - item.metadata["goal_centroid"]) ** 2).sum() ** 0.5)
         print(f"'{item.instruction}' with {item.obj_name}: {item.num_frames} frames, "
               f"hand contact {100 * contact.mean():.0f}% of frames, object end {err:.1f} cm from the goal")
     for kind, paths in written.items():

@@ -7,8 +7,15 @@ Measured on the 3368-face clothesstand, 64^3 grid (262k points, 2-core machine):
 libigl pseudonormal 1.0 s, libigl winding number 7.8 s, trimesh closest point +
 contains about 400 s (30 s for 20k points); libigl's *fast* winding number mode
 returns approximate distances (0.17 mm off on a box), so it is not used.
-``pysdf`` needs Eigen headers to build from source and ``mesh-to-sdf`` needs an
-OpenGL renderer; neither installs on a bare machine.
+``pysdf`` 0.1.9 ships only a source archive whose build fails without system Eigen
+headers; ``mesh-to-sdf`` 0.0.15 requires pyrender/PyOpenGL (it renders depth maps
+to find the surface), which a headless machine lacks.  Neither was usable here.
+
+Resolution: ``resolution`` nodes on the longest padded axis, cells no smaller
+than ``min_cell`` (1 cm).  The default 128 resolves the thin parts (a 1.3 cm lamp
+pole, tripod legs): of surface points 3 mm inside the mesh, a 64-node grid calls
+11-27 % inside for the clothesstand and tripod, the 128-node grid 86-97 %.  It
+costs 0.1-14 s per object to build (all 26 designs: 55 s, once; cached).
 
 Grids are cached under ``settings.cache_dir()/sdf`` keyed by a hash of the mesh
 and the grid settings, so the dataset generator pays for each object once.
@@ -67,7 +74,7 @@ class ObjectSDF:
     around the mesh, so that value is positive and never reports contact).
     """
 
-    def __init__(self, mesh: trimesh.Trimesh, resolution: int = 64, margin: float = 0.1,
+    def __init__(self, mesh: trimesh.Trimesh, resolution: int = 128, margin: float = 0.1,
                  min_cell: float = 0.01, use_cache: bool = True) -> None:
         if resolution < 2:
             raise ValueError(f"SDF resolution must be at least 2, got {resolution}")
@@ -141,11 +148,12 @@ def _save_cached(path: Path, values: np.ndarray) -> None:
 
 @lru_cache(maxsize=64)
 def catalog_sdf(name: str, style: str = "train", variation_seed: int | None = None,
-                resolution: int = 64) -> ObjectSDF:
+                resolution: int = 128) -> ObjectSDF:
     """The SDF of a catalog object, kept in memory (and on disk) for repeated use by one process.
 
-    Building a 64^3 grid takes 0.2-1.2 s per distinct mesh, so a dataset generator
-    should draw variation seeds from a small pool rather than one per sequence.
+    Building a default grid takes 0.1-14 s per distinct mesh, so a dataset generator
+    should draw variation seeds from a small pool rather than one per sequence (or
+    use :func:`dechoi_ros.objects.surface.closest_surface_points`, exact and fast).
     """
     from dechoi_ros.objects.catalog import make_object
 

@@ -243,6 +243,84 @@ def distance_field(grid: SceneGrid, goal: tuple[int, int]) -> np.ndarray:
     return dist.reshape(h + 2, wp)[1:-1, 1:-1].copy()
 
 
+@njit(cache=True)
+def _trace(parent, start, goal, wp):
+    n = 1
+    cur = goal
+    while cur != start:
+        cur = parent[cur]
+        n += 1
+    cells = np.empty((n, 2), dtype=np.int64)
+    cur = goal
+    for k in range(n - 1, -1, -1):
+        cells[k, 0] = cur // wp - 1
+        cells[k, 1] = cur % wp - 1
+        if k:
+            cur = parent[cur]
+    return cells
+
+
+class AStar:
+    """A* bound to one grid (and optionally one goal's distance field), for many re-plans.
+
+    Pads the grid once; each :meth:`plan` call only pads the risk map.
+    """
+
+    def __init__(self, grid: SceneGrid, heuristic: np.ndarray | None = None) -> None:
+        self.grid = grid
+        self.shape = grid.shape
+        self.wp = self.shape[1] + 2
+        self.freep = _padded(self.shape, ~grid.occupied, False)
+        self.offs = _offsets(self.wp)
+        self.use_field = heuristic is not None
+        if self.use_field:
+            heuristic = np.asarray(heuristic, dtype=np.float64)
+            if heuristic.shape != self.shape:
+                raise ValueError(f"heuristic shape {heuristic.shape} does not match the grid {self.shape}")
+            self.hfieldp = _padded(self.shape, heuristic, 0.0)
+        else:
+            self.hfieldp = np.zeros(1)
+
+    def plan(self, start: tuple[int, int], goal: tuple[int, int], risk: np.ndarray | None = None,
+             lambda_r: float = LAMBDA_R, max_cost: float = np.inf, padded_costs: np.ndarray | None = None
+             ) -> "GridPath | NoPath":
+        """One search; ``padded_costs`` (already lambda-scaled, padded, flat; see
+        :meth:`RiskField.padded_costs`) may replace ``risk`` to skip a copy."""
+        grid = self.grid
+        start = (int(start[0]), int(start[1]))
+        goal = (int(goal[0]), int(goal[1]))
+        for cell, what in ((start, "start"), (goal, "goal")):
+            reason = _check_cell(grid, cell, what)
+            if reason:
+                return NoPath(reason)
+        if padded_costs is not None:
+            if padded_costs.shape != self.freep.shape:
+                raise ValueError("padded_costs must be the padded, flattened grid")
+            extrap = padded_costs
+        elif risk is None:
+            extrap = np.zeros(self.freep.shape[0])
+        else:
+            if risk.shape != self.shape:
+                raise ValueError(f"risk map shape {risk.shape} does not match the grid {self.shape}")
+            if lambda_r < 0 or risk.min() < 0:
+                raise ValueError("risk and lambda_r must be non-negative (A* needs non-negative costs)")
+            extrap = _padded(self.shape, lambda_r * np.asarray(risk, dtype=np.float64), 0.0)
+        wp = self.wp
+        start_p = (start[0] + 1) * wp + start[1] + 1
+        goal_p = (goal[0] + 1) * wp + goal[1] + 1
+        bound = _NO_BOUND if not np.isfinite(max_cost) else np.int64(np.floor(max_cost * 1e6))
+        parent, cost, expanded = _search(self.freep, extrap, self.hfieldp, self.use_field, float(grid.resolution),
+                                         start_p, goal_p, goal[0] + 1, goal[1] + 1, wp, self.offs, _DI, _DJ, _STEP,
+                                         bound)
+        if not np.isfinite(cost):
+            if np.isfinite(max_cost):
+                return NoPath(f"no path from {start} to {goal} cheaper than {max_cost:.3f} ({expanded} cells explored)")
+            return NoPath(f"goal {goal} is unreachable from start {start} ({expanded} cells explored)")
+        cells = _trace(parent, start_p, goal_p, wp)
+        return GridPath(cells=cells, points=grid.cell_to_world(cells), cost=float(cost),
+                        length_m=path_length(cells, grid.resolution), expanded=int(expanded))
+
+
 def astar(
     grid: SceneGrid,
     start: tuple[int, int],
@@ -259,45 +337,6 @@ def astar(
     much faster when re-planning many times towards one goal); the default is
     the octile distance.  With ``max_cost`` the search gives up (NoPath) as
     soon as no path cheaper than it can exist: branch and bound for callers
-    comparing several candidates.
+    comparing several candidates.  For many calls on one grid use :class:`AStar`.
     """
-    start = (int(start[0]), int(start[1]))
-    goal = (int(goal[0]), int(goal[1]))
-    for cell, what in ((start, "start"), (goal, "goal")):
-        reason = _check_cell(grid, cell, what)
-        if reason:
-            return NoPath(reason)
-    shape = grid.shape
-    if risk is None:
-        extra = np.zeros(shape)
-    else:
-        if risk.shape != shape:
-            raise ValueError(f"risk map shape {risk.shape} does not match the grid {shape}")
-        if lambda_r < 0 or (risk < 0).any():
-            raise ValueError("risk and lambda_r must be non-negative (A* needs non-negative costs)")
-        extra = np.ascontiguousarray(lambda_r * risk, dtype=np.float64)
-    use_field = heuristic is not None
-    hfield = np.ascontiguousarray(heuristic, dtype=np.float64) if use_field else np.zeros((1, 1))
-    if use_field and hfield.shape != shape:
-        raise ValueError(f"heuristic shape {hfield.shape} does not match the grid {shape}")
-    h, w = shape
-    wp = w + 2
-    freep = _padded(shape, ~grid.occupied, False)
-    extrap = _padded(shape, extra, 0.0)
-    hfieldp = _padded(shape, hfield, 0.0) if use_field else np.zeros(1)
-    start_p = (start[0] + 1) * wp + start[1] + 1
-    goal_p = (goal[0] + 1) * wp + goal[1] + 1
-    bound = _NO_BOUND if not np.isfinite(max_cost) else np.int64(np.floor(max_cost * 1e6))
-    parent, cost, expanded = _search(freep, extrap, hfieldp, use_field, float(grid.resolution), start_p, goal_p,
-                                     goal[0] + 1, goal[1] + 1, wp, _offsets(wp), _DI, _DJ, _STEP, bound)
-    if not np.isfinite(cost):
-        if np.isfinite(max_cost):
-            return NoPath(f"no path from {start} to {goal} cheaper than {max_cost:.3f} ({expanded} cells explored)")
-        return NoPath(f"goal {goal} is unreachable from start {start} ({expanded} cells explored)")
-    flat = [goal_p]
-    while flat[-1] != start_p:
-        flat.append(int(parent[flat[-1]]))
-    flat_arr = np.array(flat[::-1], dtype=np.int64)
-    cells = np.stack([flat_arr // wp - 1, flat_arr % wp - 1], axis=1)
-    return GridPath(cells=cells, points=grid.cell_to_world(cells), cost=float(cost),
-                    length_m=path_length(cells, grid.resolution), expanded=int(expanded))
+    return AStar(grid, heuristic).plan(start, goal, risk, lambda_r, max_cost)

@@ -28,11 +28,11 @@ from typing import Sequence
 import numpy as np
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.planning.astar import LAMBDA_R, GridPath, astar, distance_field, path_length
+from dechoi_ros.planning.astar import LAMBDA_R, AStar, GridPath, astar, distance_field, path_length
 from dechoi_ros.planning.grid import SceneGrid
 from dechoi_ros.planning.obstacles import Counterpart, first_predicted_collision, overlapping
 from dechoi_ros.planning.prediction import GaussianPrediction, Prediction, Predictor, prediction_means
-from dechoi_ros.planning.risk import DEFAULT_GAMMA, DEFAULT_SIGMA_CELLS, RiskField, counterpart_field
+from dechoi_ros.planning.risk import DEFAULT_GAMMA, DEFAULT_SIGMA_CELLS, PatchBank, RiskField, counterpart_field
 
 EVENT_KINDS = ("plan", "detour", "wait", "replan_none")
 
@@ -83,8 +83,9 @@ class EpisodeResult:
     static_length_m: float
     static_plan: np.ndarray  # cells of the initial risk-free A* path
     wait_steps: int
-    replan_latencies_ms: list[float]
-    step_latencies_ms: list[float]
+    replan_latencies_ms: list[float]  # wall clock per detour-or-wait decision
+    step_latencies_ms: list[float]  # wall clock of the planner's work on every step
+    replan_cpu_ms: list[float] = field(default_factory=list)  # the same in thread CPU time (robust to a busy machine)
     plans: list[tuple[int, np.ndarray]] = field(default_factory=list)  # (time, future cells from the agent's cell)
     predictions: list[tuple[int, list[np.ndarray]]] = field(default_factory=list)  # at decision times
     step_seconds: float = 0.05
@@ -111,11 +112,17 @@ class EpisodeResult:
 
 
 def interpolate_predictions(current: np.ndarray, means: np.ndarray, stride: int) -> np.ndarray:
-    """Per-step positions (K * stride, 2) at steps 1..K*stride from anchors every ``stride`` steps."""
-    anchors = np.vstack([current[None], means])
-    t_anchor = np.arange(len(anchors)) * stride
-    t = np.arange(1, len(means) * stride + 1)
-    return np.stack([np.interp(t, t_anchor, anchors[:, d]) for d in range(2)], axis=1)
+    """Per-step positions at steps 1..K*stride from anchors every ``stride`` steps.
+
+    ``current`` (2,) or (C, 2) and ``means`` (K, 2) or (K, C, 2): one or C counterparts at once.
+    """
+    anchors = np.concatenate([np.asarray(current, float)[None], np.asarray(means, float)], axis=0)
+    k = len(anchors) - 1
+    t = np.arange(1, k * stride + 1)
+    q, r = t // stride, (t % stride) / stride
+    nxt = np.minimum(q + 1, k)
+    frac = r.reshape((-1,) + (1,) * (anchors.ndim - 1))
+    return anchors[q] + frac * (anchors[nxt] - anchors[q])
 
 
 class DynaPlanner:
@@ -129,6 +136,7 @@ class DynaPlanner:
             raise DechoiError(f"risk_mode must be auto, points or gaussian, got {self.cfg.risk_mode!r}")
         self.radii = np.asarray(radii, dtype=float)
         self.field = distance_field(grid, self.goal)
+        self.search = AStar(grid, heuristic=self.field)
         self.stride = int(self.cfg.pred_stride)
         self.horizon = predictor.pred_len * self.stride
         self.max_wait = predictor.pred_len if self.cfg.max_wait is None else int(self.cfg.max_wait)
@@ -138,8 +146,14 @@ class DynaPlanner:
     def predict(self, histories: list[np.ndarray]) -> list[Prediction]:
         return self.predictor.predict(histories) if histories else []
 
-    def risk_field(self, current: list[np.ndarray], preds: list[Prediction], skip: int) -> RiskField:
-        """Risk kernels after the counterparts advanced ``skip`` predictor steps along their predictions."""
+    def risk_bank(self, current: list[np.ndarray], preds: list[Prediction]) -> RiskField:
+        """Every kernel a candidate may use: per counterpart its observed xy, then its K predictions.
+
+        Candidates differ only in the weights (see :meth:`bank_weights`), so one
+        bank serves all waits: advancing w predictor steps makes prediction w
+        the "observed" position (weight 1) and the later ones gamma^1, gamma^2...
+        In Gaussian mode a prediction keeps its covariance in either role.
+        """
         radius = (self.cfg.agent_radius_m + self.radii) / self.grid.resolution if self.cfg.risk_from_contact_disc \
             else np.zeros(len(preds))
         gauss_all = bool(preds) and all(isinstance(p, GaussianPrediction) for p in preds)
@@ -149,76 +163,106 @@ class DynaPlanner:
         fields = []
         for k, (c, p) in enumerate(zip(current, preds)):
             m = prediction_means(p)
-            obs = c if skip == 0 else m[skip - 1]
-            covs = p.cov[skip:] if use_gauss else None
-            fields.append(counterpart_field(self.grid, obs, m[skip:], covs, self.cfg.sigma_cells, self.cfg.gamma,
+            if len(m) != self.predictor.pred_len:
+                raise DechoiError(f"predictor returned {len(m)} steps, expected {self.predictor.pred_len}")
+            covs = p.cov if use_gauss else None
+            fields.append(counterpart_field(self.grid, c, m, covs, self.cfg.sigma_cells, self.cfg.gamma,
                                             float(radius[k])))
         return RiskField.concat(fields) if fields else RiskField.empty(self.grid.shape)
+
+    def bank_weights(self, n_counterparts: int, skip: int) -> np.ndarray:
+        """Kernel weights of the bank after the counterparts advanced ``skip`` predictor steps."""
+        k = self.predictor.pred_len
+        one = np.zeros(k + 1)
+        one[skip] = 1.0
+        one[skip + 1:] = self.cfg.gamma ** np.arange(1, k - skip + 1)
+        return np.tile(one, n_counterparts)
+
+    def risk_field(self, current: list[np.ndarray], preds: list[Prediction], skip: int) -> RiskField:
+        """Risk kernels after the counterparts advanced ``skip`` predictor steps along their predictions."""
+        return self.risk_bank(current, preds).with_weights(self.bank_weights(len(preds), skip))
 
     def future_points(self, cells: np.ndarray, n: int) -> np.ndarray:
         """World xy of the agent at the next n steps when following ``cells`` (cells[0] = now), then staying."""
         idx = np.minimum(np.arange(1, n + 1), len(cells) - 1)
         return self.grid.cell_to_world(cells[idx])
 
-    def collides(self, cells: np.ndarray, tracks: list[np.ndarray]) -> bool:
-        """Does following ``cells`` meet a predicted track?
+    def collides(self, cells: np.ndarray, tracks: np.ndarray) -> bool:
+        """Does following ``cells`` meet a predicted track (``tracks``: (H, K, 2) per step)?
 
         The window is the prediction horizon counted from the agent's first
         move: a plan that holds still first is checked that much further, with
         each counterpart assumed to stay at its last predicted position, so
         waiting can never hide a conflict just past the horizon.
         """
-        held = 0
-        while held + 1 < len(cells) and cells[held + 1][0] == cells[0][0] and cells[held + 1][1] == cells[0][1]:
-            held += 1
+        cells = np.asarray(cells)
+        if tracks.shape[1] == 0:
+            return False
+        same = np.all(cells == cells[0], axis=1)
+        held = len(cells) - 1 if same.all() else int(np.argmin(same)) - 1
         n = self.horizon + held
-        fut = self.future_points(cells, n)
-        ext = [np.vstack([t, np.repeat(t[-1:], n - len(t), axis=0)]) if len(t) < n else t for t in tracks]
-        return first_predicted_collision(fut, ext, self.cfg.agent_radius_m, self.radii) is not None
+        if len(tracks) < n:
+            tracks = np.concatenate([tracks, np.repeat(tracks[-1:], n - len(tracks), axis=0)])
+        return first_predicted_collision(self.future_points(cells, n), tracks[:n], self.cfg.agent_radius_m,
+                                         self.radii) is not None
 
-    def tracks(self, current: list[np.ndarray], preds: list[Prediction]) -> list[np.ndarray]:
-        return [interpolate_predictions(c, prediction_means(p), self.stride) for c, p in zip(current, preds)]
+    def tracks(self, current: list[np.ndarray], preds: list[Prediction]) -> np.ndarray:
+        """Predicted positions of all counterparts at every step of the horizon, (H, K, 2)."""
+        if not preds:
+            return np.zeros((self.horizon, 0, 2))
+        means = np.stack([prediction_means(p) for p in preds], axis=1)
+        return interpolate_predictions(np.stack(current), means, self.stride)
 
     def initial_plan(self, cell: tuple[int, int], current: list[np.ndarray], preds: list[Prediction]) -> GridPath | None:
         risk = self.risk_field(current, preds, 0).grid_map() if preds else None
-        path = astar(self.grid, cell, self.goal, risk, self.cfg.lambda_r, heuristic=self.field)
+        path = self.search.plan(cell, self.goal, risk, self.cfg.lambda_r)
         return path if path else None
 
     def decide(self, cell: tuple[int, int], plan: np.ndarray, current: list[np.ndarray],
-               preds: list[Prediction], tracks: list[np.ndarray]) -> tuple[np.ndarray | None, int, float, bool]:
+               preds: list[Prediction], tracks: np.ndarray) -> tuple[np.ndarray | None, int, float, bool]:
         """Detour-or-wait: (future cells starting at the current one, held steps, cost, still collides).
 
         Phase 1 prices "hold w steps, then keep the current plan" for every w
         from the risk at the plan's cells only (no search); phase 2 runs A*
-        for every w that can still win, bounded by the best cost so far.
+        for every w that can still win, bounded by the best cost so far, most
+        promising w first.
         """
         base = float(self.field[cell])
-        fields = [self.risk_field(current, preds, w) for w in range(self.max_wait + 1)]
+        bank = self.risk_bank(current, preds)
+        weights = np.stack([self.bank_weights(len(preds), w) for w in range(min(self.max_wait, self.predictor.pred_len) + 1)])
         best: tuple[float, int, np.ndarray, bool] | None = None
+        patches: PatchBank | None = None
 
-        def consider(cost_path: float, held: int, path_cells: np.ndarray) -> None:
+        def consider(cost_path: float, held: int, path_cells: np.ndarray) -> float:
             nonlocal best
             cells = np.vstack([np.repeat(np.asarray(cell)[None], held, axis=0), path_cells])
             hit = self.collides(cells, tracks)
             cost = cost_path + self.wait_cost * held + (self.cfg.collision_penalty if hit else 0.0)
             if best is None or cost < best[0]:
                 best = (cost, held, cells, hit)
+            return cost
 
         plan = np.asarray(plan)
+        order = list(range(len(weights)))
         if len(plan) and tuple(plan[0]) == tuple(cell) and tuple(plan[-1]) == self.goal:
             steps = np.linalg.norm(np.diff(plan, axis=0), axis=1)
             keep = steps > 0  # a held step of the old plan is not a move
             moving = np.vstack([plan[:1], plan[1:][keep]])
             length = float(steps.sum() * self.grid.resolution)
-            for w, fld in enumerate(fields):
-                consider(length + self.cfg.lambda_r * float(fld.at(moving[1:]).sum()), w * self.stride, moving)
-        for w, fld in enumerate(fields):
+            risk_sums = bank.kernel_matrix(moving[1:]).sum(axis=0) @ weights.T  # R summed along the plan, per wait
+            kept = [consider(length + self.cfg.lambda_r * float(risk_sums[w]), w * self.stride, moving)
+                    for w in order]
+            # Search the most promising waits first: the bounds tighten sooner (same choice, less search).
+            order.sort(key=lambda w: kept[w])
+        for w in order:
             held = w * self.stride
             bound = np.inf if best is None else best[0] - self.wait_cost * held
             if base >= bound:
-                break  # no candidate from here on can beat the best one
-            path = astar(self.grid, cell, self.goal, fld.grid_map(), self.cfg.lambda_r, heuristic=self.field,
-                         max_cost=bound)
+                continue  # this wait cannot beat the best candidate even with a risk-free path
+            if patches is None:
+                patches = PatchBank(bank)
+            costs = patches.padded_costs(weights[w], self.cfg.lambda_r)
+            path = self.search.plan(cell, self.goal, max_cost=bound, padded_costs=costs)
             if path:
                 consider(path.cost, held, path.cells)
         if best is None:
@@ -252,6 +296,7 @@ def simulate(
     plans: list[tuple[int, np.ndarray]] = []
     pred_log: list[tuple[int, list[np.ndarray]]] = []
     replan_ms: list[float] = []
+    replan_cpu: list[float] = []
     step_ms: list[float] = []
     traj = [start]
     tracks_true = [np.array([c.position(0) for c in counterparts]).reshape(len(counterparts), 2)]
@@ -272,7 +317,7 @@ def simulate(
     while traj[-1] != goal and t < max_steps:
         cell = traj[-1]
         if planner is not None and counterparts:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             current = [c.position(t) for c in counterparts]
             preds = planner.predict([c.history(t, predictor.obs_len, planner.stride) for c in counterparts])
             tracks = planner.tracks(current, preds)
@@ -288,6 +333,7 @@ def simulate(
                 plans.append((t, plan.copy()))
                 pred_log.append((t, [prediction_means(p).copy() for p in preds]))
                 replan_ms.append((time.perf_counter() - t0) * 1e3)
+                replan_cpu.append((time.thread_time() - c0) * 1e3)
             step_ms.append((time.perf_counter() - t0) * 1e3)
         nxt = tuple(int(v) for v in plan[min(cursor + 1, len(plan) - 1)])
         if nxt == cell:
@@ -307,5 +353,6 @@ def simulate(
         events=events, collisions=collisions, reached=traj[-1] == goal,
         path_length_m=path_length(cells, grid.resolution), static_length_m=static.length_m,
         static_plan=static.cells, wait_steps=wait_steps, replan_latencies_ms=replan_ms, step_latencies_ms=step_ms,
+        replan_cpu_ms=replan_cpu,
         plans=plans, predictions=pred_log, step_seconds=cfg.step_seconds,
     )

@@ -38,11 +38,11 @@ class Counterpart:
         return cls(cells=path.cells, points=path.points, radius_m=radius_m, delay=delay, name=name)
 
     def index_at(self, t: np.ndarray | int) -> np.ndarray:
-        return np.clip(np.asarray(t) - self.delay, 0, len(self.cells) - 1)
+        return np.minimum(np.maximum(np.asarray(t) - self.delay, 0), len(self.cells) - 1)
 
     def position(self, t: int) -> np.ndarray:
         """World xy at step t (steps before 0 see the first position)."""
-        return self.points[int(self.index_at(t))]
+        return self.points[min(max(int(t) - self.delay, 0), len(self.cells) - 1)]
 
     def positions(self, ts: np.ndarray) -> np.ndarray:
         return self.points[self.index_at(ts)]
@@ -62,16 +62,23 @@ def overlapping(agent_xy: np.ndarray, others_xy: np.ndarray, agent_radius: float
     return d < agent_radius + np.asarray(radii, float)
 
 
-def first_predicted_collision(agent_future: np.ndarray, predicted: list[np.ndarray], agent_radius: float,
-                              radii: np.ndarray) -> tuple[int, int] | None:
-    """First (step index, counterpart index) where the agent's future (J, 2) meets a predicted track (J, 2).
+def first_predicted_collision(agent_future: np.ndarray, predicted: np.ndarray | list[np.ndarray],
+                              agent_radius: float, radii: np.ndarray) -> tuple[int, int] | None:
+    """First (step index, counterpart index) where the agent's future (J, 2) meets a predicted track.
 
-    Predictions only, as in the paper: the true future positions are not used.
+    ``predicted``: (J, K, 2) or a list of K tracks (J, 2).  Predictions only,
+    as in the paper: the true future positions are not used.
     """
-    if not predicted:
+    if isinstance(predicted, list):
+        if not predicted:
+            return None
+        predicted = np.stack([p[: len(agent_future)] for p in predicted], axis=1)
+    if predicted.shape[1] == 0:
         return None
-    tracks = np.stack([p[: len(agent_future)] for p in predicted], axis=1)  # (J, K, 2)
-    hits = overlapping(agent_future[: len(tracks), None, :], tracks, agent_radius, np.asarray(radii)[None, :])
+    n = min(len(agent_future), len(predicted))
+    diff = predicted[:n] - agent_future[:n, None, :]
+    reach = agent_radius + np.asarray(radii, float)
+    hits = (diff[..., 0] ** 2 + diff[..., 1] ** 2) < (reach**2)[None, :]
     if not hits.any():
         return None
     j, k = np.argwhere(hits)[0]

@@ -87,6 +87,99 @@ def _values_at(queries, centres, weights, radius, inv, half):
     return out
 
 
+@njit(cache=True)
+def _values_matrix(queries, centres, radius, inv, half):
+    """Kernel value of every centre (unweighted) at every query cell: (Q, N)."""
+    out = np.zeros((queries.shape[0], centres.shape[0]))
+    for q in range(queries.shape[0]):
+        qi, qj = queries[q, 0], queries[q, 1]
+        for n in range(centres.shape[0]):
+            dr, dc = qi - centres[n, 0], qj - centres[n, 1]
+            if abs(dr) > half[n] + 0.5 or abs(dc) > half[n] + 0.5:
+                continue
+            out[q, n] = _kernel(dr, dc, radius[n], inv[n, 0, 0], inv[n, 0, 1], inv[n, 1, 1])
+    return out
+
+
+@njit(cache=True)
+def _accumulate_padded(out, wp, scale, centres, weights, radius, inv, half, h, w):
+    """Add scale * R into a flat grid padded by one cell (row stride ``wp``), skipping zero weights."""
+    for n in range(centres.shape[0]):
+        if weights[n] == 0.0:
+            continue
+        cr, cc = centres[n, 0], centres[n, 1]
+        br, bc = int(np.rint(cr)), int(np.rint(cc))
+        hw = half[n]
+        r0, r1 = max(br - hw, 0), min(br + hw + 1, h)
+        c0, c1 = max(bc - hw, 0), min(bc + hw + 1, w)
+        for i in range(r0, r1):
+            base = (i + 1) * wp + 1
+            for j in range(c0, c1):
+                out[base + j] += scale * weights[n] * _kernel(i - cr, j - cc, radius[n], inv[n, 0, 0], inv[n, 0, 1],
+                                                              inv[n, 1, 1])
+
+
+@njit(cache=True)
+def _patches(centres, radius, inv, half, hmax):
+    """Unweighted kernel windows, one (2 hmax + 1)^2 patch per centre (zero outside its own window)."""
+    p = 2 * hmax + 1
+    out = np.zeros((centres.shape[0], p, p))
+    for n in range(centres.shape[0]):
+        cr, cc = centres[n, 0], centres[n, 1]
+        br, bc = int(np.rint(cr)), int(np.rint(cc))
+        hw = half[n]
+        for di in range(-hw, hw + 1):
+            for dj in range(-hw, hw + 1):
+                out[n, hmax + di, hmax + dj] = _kernel(br + di - cr, bc + dj - cc, radius[n], inv[n, 0, 0],
+                                                       inv[n, 0, 1], inv[n, 1, 1])
+    return out
+
+
+@njit(cache=True)
+def _add_patches(out, wp, scale, patches, centres, weights, half, hmax, h, w):
+    """out (flat, padded by one cell) += scale * sum_n weights[n] * patch_n, clipped to the grid."""
+    for n in range(centres.shape[0]):
+        wt = scale * weights[n]
+        if wt == 0.0:
+            continue
+        br, bc = int(np.rint(centres[n, 0])), int(np.rint(centres[n, 1]))
+        hw = half[n]
+        for di in range(-hw, hw + 1):
+            i = br + di
+            if i < 0 or i >= h:
+                continue
+            base = (i + 1) * wp + 1
+            for dj in range(-hw, hw + 1):
+                j = bc + dj
+                if 0 <= j < w:
+                    out[base + j] += wt * patches[n, hmax + di, hmax + dj]
+
+
+class PatchBank:
+    """Kernel windows of a :class:`RiskField` computed once, re-weighted cheaply.
+
+    DynaPlan prices up to 13 waits with the same centres and different
+    weights; evaluating exp() once per centre and cell instead of once per
+    candidate is what keeps a decision within its latency budget.
+    """
+
+    def __init__(self, field: "RiskField") -> None:
+        self.field = field
+        c, _, r, inv, half = field._compiled_args()
+        self.centres, self.half = c, half
+        self.hmax = int(half.max()) if len(half) else 0
+        self.patches = _patches(c, r, inv, half, self.hmax) if len(c) else np.zeros((0, 1, 1))
+
+    def padded_costs(self, weights: np.ndarray, scale: float) -> np.ndarray:
+        """``scale * R`` under ``weights`` on the grid padded by one cell, flattened (what A* adds per cell)."""
+        h, w = self.field.shape
+        out = np.zeros((h + 2) * (w + 2))
+        if len(self.centres):
+            _add_patches(out, w + 2, float(scale), self.patches, self.centres, np.asarray(weights, dtype=float),
+                         self.half, self.hmax, h, w)
+        return out
+
+
 @dataclass(frozen=True, eq=False)
 class RiskField:
     """A sum of weighted kernels in cell units: centres (N, 2), weights, disc radii, kernel covariances."""
@@ -121,6 +214,26 @@ class RiskField:
         if len(self.centres):
             _accumulate(out, *self._compiled_args())
         return out
+
+    def padded_costs(self, scale: float) -> np.ndarray:
+        """``scale * R`` on the grid padded by one cell, flattened: the per-cell cost A* adds."""
+        h, w = self.shape
+        out = np.zeros((h + 2) * (w + 2))
+        if len(self.centres):
+            c, wt, r, inv, half = self._compiled_args()
+            _accumulate_padded(out, w + 2, float(scale), c, wt, r, inv, half, h, w)
+        return out
+
+    def kernel_matrix(self, cells: np.ndarray) -> np.ndarray:
+        """Unweighted kernel values (n_cells, N): R at the cells under any weights is ``matrix @ weights``."""
+        cells = np.ascontiguousarray(np.asarray(cells, dtype=float).reshape(-1, 2))
+        if not len(self.centres):
+            return np.zeros((len(cells), 0))
+        c, _, r, inv, half = self._compiled_args()
+        return _values_matrix(cells, c, r, inv, half)
+
+    def with_weights(self, weights: np.ndarray) -> "RiskField":
+        return RiskField(self.shape, self.centres, np.asarray(weights, dtype=float), self.radius, self.cov)
 
     def at(self, cells: np.ndarray) -> np.ndarray:
         """R at the given integer cells (n, 2) only."""

@@ -24,7 +24,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from dechoi_ros.body.rotations import matrix_to_axis_angle
 from dechoi_ros.data import canonical
+from dechoi_ros.data.features import features_to_motion, window_sample
 from dechoi_ros.data.layout import FPS, OBJ_POS, ROOT_POS, WINDOW
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.synthesis import body as body_ops
@@ -82,7 +84,6 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     ``body_model`` to the configured SMPL-X file or the shipped mannequin. Deterministic for a fixed
     ``request.seed``.
     """
-    from dechoi_ros.data.features import features_to_motion, window_sample
     from dechoi_ros.objects.catalog import resolve_object
 
     if isinstance(request, dict):
@@ -113,16 +114,21 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     results = []
     for i in range(n):
         results.append(_to_interaction(request, mesh, metric[i], paths[i], yaw, offset, sample["obj_rot0"],
-                                       record, goal_world, features_to_motion))
+                                       record, goal_world))
     wall = time.perf_counter() - t0
     for item in results:
         item.metadata.update({
             "sampler": sampler, "steps": steps, "seed": request.seed,
             "wall_s": round(wall, 3), "generate_s": round(t2 - t1, 3), "num_samples": n,
-            "checkpoints": {k: {kk: v.get(kk) for kk in ("steps", "seed", "wall_time_s") if kk in v}
-                            for k, v in getattr(pipeline, "meta", {}).items() if isinstance(v, dict)},
+            "checkpoints": _checkpoint_summary(getattr(pipeline, "meta", {})),
         })
     return results[0] if n == 1 else results
+
+
+def _checkpoint_summary(meta: dict) -> dict:
+    """The scalar entries of each generator's model-card ``meta`` (steps, seed, losses...), for provenance."""
+    return {kind: {k: v for k, v in m.items() if isinstance(v, (bool, int, float, str))}
+            for kind, m in meta.items() if isinstance(m, dict)}
 
 
 def _pipeline_default_sampler() -> str:
@@ -149,10 +155,9 @@ def _denormalize_paths(pipeline, paths: torch.Tensor) -> np.ndarray:
     return torch.cat([metric[..., OBJ_POS], metric[..., ROOT_POS]], -1).detach().cpu().double().numpy()
 
 
-def _to_interaction(request, mesh, features, paths, yaw, offset, obj_rot0_canon, record, goal_world,
-                    features_to_motion):
-    from dechoi_ros.body.rotations import matrix_to_axis_angle
-
+def _to_interaction(request: SynthesisRequest, mesh, features: np.ndarray, paths: np.ndarray, yaw: float,
+                    offset: np.ndarray, obj_rot0_canon: np.ndarray, record: dict, goal_world: np.ndarray) -> Interaction:
+    """One generated window (canonical, metres) -> a world-frame Interaction with SMPL-X parameters."""
     motion = features_to_motion(features, rest_offsets=record["rest_offsets"], trans2joint=record["trans2joint"],
                                 obj_rot0=obj_rot0_canon)
     joints = canonical.invert_points(motion["joints"], yaw, offset)

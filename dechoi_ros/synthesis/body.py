@@ -6,20 +6,14 @@ per gender is kept for the process.
 """
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 
 
-@lru_cache(maxsize=4)
 def default_body_model(gender: str = "neutral"):
-    """The process-wide body model (loading the mannequin takes a moment)."""
+    """The configured SMPL-X file or the shipped mannequin (BodyModel caches one instance per file)."""
     from dechoi_ros.body.body_model import BodyModel
 
-    try:
-        return BodyModel.load(gender=gender)
-    except TypeError:  # a loader without gender selection
-        return BodyModel.load()
+    return BodyModel.load(gender=gender)
 
 
 def _model(body_model, gender: str = "neutral"):
@@ -35,19 +29,12 @@ def skeleton(betas: np.ndarray, body_model=None) -> tuple[np.ndarray, np.ndarray
             np.asarray(trans2joint_from_joints(rest), np.float64).reshape(3))
 
 
-def posed_vertices(betas, root_orient, pose_body, trans, gender: str = "neutral", body_model=None,
-                   chunk: int = 32) -> np.ndarray:
-    """(T, V, 3) world vertices of SMPL-X parameters (frames in chunks to bound memory)."""
+def posed_vertices(betas, root_orient, pose_body, trans, gender: str = "neutral", body_model=None) -> np.ndarray:
+    """(T, V, 3) world vertices of SMPL-X parameters."""
     model = _model(body_model, gender)
-    root_orient = np.asarray(root_orient, np.float64).reshape(-1, 3)
-    pose_body = np.asarray(pose_body, np.float64).reshape(-1, 63)
-    trans = np.asarray(trans, np.float64).reshape(-1, 3)
-    out = []
-    for s in range(0, len(trans), chunk):
-        res = model.forward(np.asarray(betas, np.float64), root_orient[s:s + chunk], pose_body[s:s + chunk],
-                            trans[s:s + chunk])
-        out.append(np.asarray(res.vertices, np.float64))
-    return np.concatenate(out, axis=0) if out else np.zeros((0, 0, 3))
+    out = model.forward(np.asarray(betas, np.float64), np.asarray(root_orient, np.float64).reshape(-1, 3),
+                        np.asarray(pose_body, np.float64).reshape(-1, 63), np.asarray(trans, np.float64).reshape(-1, 3))
+    return np.asarray(out.vertices, np.float64)
 
 
 def body_faces(gender: str = "neutral", body_model=None) -> np.ndarray:

@@ -33,11 +33,8 @@ from typing import Any
 import numpy as np
 
 from dechoi_ros.errors import DechoiError
+from dechoi_ros.synthesis.reach import MAX_GOAL_DISTANCE, measure_goal_reach  # noqa: F401 (re-exported)
 
-#: Farthest object goal (metres, xy distance from the start centroid) one 120-frame window reaches.
-#: Measured as the 99th percentile of the first-to-last-frame object centroid xy displacement over the
-#: synthetic training windows (see :func:`measure_goal_reach`), rounded up.
-MAX_GOAL_DISTANCE = 2.5
 SAMPLERS = ("ddpm", "ddim", "dpm")
 NUM_BETAS = 16
 #: Object start default: 1.2 m in front of the default human (at the origin facing +x); training starts
@@ -157,7 +154,6 @@ class SynthesisRequest:
     steps: int | None = None
     seed: int = 0
     num_samples: int = 1
-    guidance: bool = True
     max_goal_distance: float = MAX_GOAL_DISTANCE
 
     def __post_init__(self) -> None:
@@ -255,13 +251,3 @@ def _window_seconds() -> float:
 
 
 WINDOW_SECONDS = _window_seconds()
-
-
-def measure_goal_reach(object_centroids: np.ndarray, percentile: float = 99.0) -> float:
-    """Percentile of first-to-last-frame object xy displacement over windows ``(N, T, 3)`` (metres).
-
-    This is how :data:`MAX_GOAL_DISTANCE` was chosen: a goal farther than what the training windows
-    ever moved an object is outside what one window of the generators has learned.
-    """
-    c = np.asarray(object_centroids, dtype=np.float64)
-    return float(np.percentile(np.linalg.norm(c[:, -1, :2] - c[:, 0, :2], axis=-1), percentile))

@@ -25,6 +25,7 @@ class TrainConfig:
     text_encoder: str = "minilm"
     # optimisation
     lr: float = 1e-4
+    warmup_steps: int = 0
     batch_size: int = 32
     grad_clip: float = 1.0
     ema_decay: float = 0.999
@@ -39,8 +40,6 @@ class TrainConfig:
     log_every: int = 10
     seed: int = 0
     num_threads: int = 1
-    num_workers: int = 0
-    cache_dataset: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

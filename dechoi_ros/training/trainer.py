@@ -21,7 +21,7 @@ from typing import Any
 
 import torch
 import torch.distributed as dist
-from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+from torch.optim.swa_utils import AveragedModel
 
 from dechoi_ros.diffusion.schedule import training_scheduler
 from dechoi_ros.models.generators import Generator, make_generator
@@ -30,6 +30,26 @@ from dechoi_ros.training.batches import WindowTensors, collate_windows
 from dechoi_ros.training.checkpoint import TRAIN_FORMAT, atomic_save, load_checkpoint, weights_payload
 from dechoi_ros.training.config import TrainConfig
 from dechoi_ros.training.text_bank import TextBank
+
+
+def ema_with_warmup(max_decay: float):
+    """EMA update for ``AveragedModel``: decay ``min(max_decay, (1 + n) / (10 + n))``.
+
+    The warm-up (as diffusers' EMAModel) keeps the average from being dominated by
+    the random initial weights in short runs.
+    """
+    @torch.no_grad()
+    def update(averaged: list[torch.Tensor], current: list[torch.Tensor], num_averaged) -> None:
+        n = float(num_averaged)
+        decay = min(max_decay, (1.0 + n) / (10.0 + n))
+        pairs = [(a, c) for a, c in zip(averaged, current) if a.is_floating_point()]
+        if pairs:
+            torch._foreach_lerp_([a for a, _ in pairs], [c for _, c in pairs], 1.0 - decay)
+        for a, c in zip(averaged, current):  # integer buffers (indices) are copied
+            if not a.is_floating_point():
+                a.copy_(c)
+
+    return update
 
 
 def diffusion_loss(model: Generator, net, scheduler, batch: dict[str, Any], text: TextFeatures,
@@ -70,7 +90,7 @@ class Trainer:
         self.model.loss_weights.update(config.loss_weights)
         if feat_lo is not None and feat_hi is not None:
             self.model.set_normalization(feat_lo, feat_hi)
-        self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(config.ema_decay), use_buffers=True)
+        self.ema = AveragedModel(self.model, multi_avg_fn=ema_with_warmup(config.ema_decay), use_buffers=True)
         self.opt = torch.optim.Adam(self.model.parameters(), lr=config.lr)
         self.scheduler = training_scheduler()
         self.net = self.model.denoiser
@@ -208,6 +228,8 @@ class Trainer:
             out = diffusion_loss(self.model, self.net, self.scheduler, batch, self.bank.lookup(batch["text"]))
             self.opt.zero_grad(set_to_none=True)
             out["loss"].backward()
+            for group in self.opt.param_groups:  # linear warm-up, stateless so resume needs nothing
+                group["lr"] = self.cfg.lr * min(1.0, (self.step + 1) / max(1, self.cfg.warmup_steps))
             if self.cfg.grad_clip:
                 torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)
             self.opt.step()

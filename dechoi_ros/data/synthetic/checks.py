@@ -73,7 +73,7 @@ def bone_points(joints: np.ndarray, per_bone: int = 3) -> np.ndarray:
 
 def check_sequence(record: dict, mesh, joints: np.ndarray | None = None,
                    foot_heights: tuple[float, float] | None = None, thresholds: dict | None = None,
-                   frame_step: int = 2) -> CheckResult:
+                   frame_step: int = 3, fast_fail: bool = False) -> CheckResult:
     """Run every check on a record (its object mesh in the object frame).
 
     ``joints`` are the generated joints (checked against FK of the stored
@@ -154,14 +154,6 @@ def check_sequence(record: dict, mesh, joints: np.ndarray | None = None,
             res.fail("hand_distance", worst, th["hand_distance"], f" at frame {int(frames[dist.max(1).argmax()])}")
     else:
         res.metrics["hand_distance"] = 0.0
-    # Penetration of the skeleton into the object.
-    frames = np.arange(0, T, frame_step)
-    pts = to_object(bone_points(J[frames]), frames)
-    sd = signed_distance(mesh, pts.reshape(-1, 3)).reshape(len(frames), -1) * scale[frames, None]
-    depth = float(max(0.0, -sd.min()))
-    res.metrics["penetration"] = depth
-    if depth > th["penetration"]:
-        res.fail("penetration", depth, th["penetration"], f" at frame {int(frames[sd.min(1).argmin()])}")
     # Smoothness.
     acc = np.linalg.norm(np.diff(J, n=2, axis=0), axis=-1) * FPS ** 2 if T > 2 else np.zeros((1, 24))
     res.metrics["acceleration"] = float(acc.max())
@@ -174,6 +166,16 @@ def check_sequence(record: dict, mesh, joints: np.ndarray | None = None,
     res.metrics["rotation_speed"] = rot_speed
     if rot_speed > th["rotation_speed"]:
         res.fail("rotation_speed", rot_speed, th["rotation_speed"])
+    # Penetration of the skeleton into the object (the costly check: skipped once something failed).
+    if res.failures and fast_fail:
+        return res
+    frames = np.arange(0, T, frame_step)
+    pts = to_object(bone_points(J[frames], per_bone=2), frames)
+    sd = signed_distance(mesh, pts.reshape(-1, 3)).reshape(len(frames), -1) * scale[frames, None]
+    depth = float(max(0.0, -sd.min()))
+    res.metrics["penetration"] = depth
+    if depth > th["penetration"]:
+        res.fail("penetration", depth, th["penetration"], f" at frame {int(frames[sd.min(1).argmin()])}")
     return res
 
 

@@ -25,7 +25,7 @@ from dechoi_ros.data.synthetic.timeline import Timeline
 MIN_FRAMES = 120
 MAX_FRAMES = 330
 LEAN_GRID = np.linspace(-0.1, 1.25, 28)
-SQUAT_GRID = np.linspace(0.0, 0.5, 21)
+SQUAT_GRID = np.linspace(0.0, 0.6, 25)
 
 
 @dataclass(frozen=True)
@@ -119,22 +119,30 @@ def choose_lean_and_squat(body: SubjectBody, targets_body: np.ndarray, weight: n
     ``targets_body`` (T, 2, 3): hand targets relative to the pelvis floor point in the body frame.
     A grid search per frame (cheap, vectorised), then temporal smoothing.
     """
+    T = len(weight)
+    lean, squat = np.zeros(T), np.zeros(T)
+    active = weight > 1e-3
+    if active.any():
+        lean[active], squat[active] = _grid_search(body, targets_body[active], weight[active], stand_z)
+    return gaussian_filter1d(lean, 2.5), gaussian_filter1d(squat, 2.5)
+
+
+def _grid_search(body: SubjectBody, targets_body: np.ndarray, weight: np.ndarray,
+                 stand_z: float) -> tuple[np.ndarray, np.ndarray]:
     table = shoulder_table(body.subject)                          # (L, 2, 3)
     reach = body.arm_reach
     pel_z = stand_z - SQUAT_GRID                                  # (S,)
     sh = table[None, :, None] + np.array([0, 0, 1.0])[None, None, None, None] * pel_z[None, None, :, None, None]
     # sh: (1, L, S, 2, 3); targets (T, 1, 1, 2, 3)
     dist = np.linalg.norm(targets_body[:, None, None] - sh, axis=-1)  # (T, L, S, 2)
-    far = np.maximum(dist - 0.86 * reach, 0.0)
+    far = np.maximum(dist - 0.84 * reach, 0.0)
     near = np.maximum(0.42 * reach - dist, 0.0)
     reach_cost = (300.0 * far ** 2 + 60.0 * near ** 2).sum(-1)     # (T, L, S)
     reg = 0.25 * LEAN_GRID[:, None] ** 2 + 2.5 * SQUAT_GRID[None, :] ** 2
     cost = weight[:, None, None] * reach_cost + reg[None]
     flat = cost.reshape(len(cost), -1).argmin(-1)
     li, si = np.unravel_index(flat, cost.shape[1:])
-    lean = gaussian_filter1d(LEAN_GRID[li], 2.5)
-    squat = gaussian_filter1d(SQUAT_GRID[si], 2.5)
-    return lean, squat
+    return LEAN_GRID[li], SQUAT_GRID[si]
 
 
 def pelvis_heights(body: SubjectBody, desired: np.ndarray, pelvis_xy: np.ndarray, heading: np.ndarray,
@@ -205,7 +213,10 @@ def animate(spec: SequenceSpec, body: SubjectBody, mesh, tl: Timeline, rng: np.r
         if has.any():
             n = grasp_nrm[:, s]
             palm = np.where(has[:, None], -n, -out)
-            fingers = fw - 0.5 * up + 0.2 * out
+            # Fingers continue the arm (shoulder -> hand) bent a little forward-down, so the
+            # wrist sits between shoulder and hand and the arm does not over-reach.
+            along = normalize(grasp_pts[:, s] - sh_world[:, s])
+            fingers = 0.7 * along + 0.3 * (fw - 0.4 * up)
             fingers = fingers - np.sum(fingers * palm, -1, keepdims=True) * palm
             fingers = np.where(np.linalg.norm(fingers, axis=-1, keepdims=True) < 0.2, up, fingers)
             grasp_rot = hand_rotation(body, s, normalize(fingers), palm)
@@ -213,7 +224,9 @@ def animate(spec: SequenceSpec, body: SubjectBody, mesh, tl: Timeline, rng: np.r
         else:
             wrist[:, s] = idle_rot
         w = weight[:, None]
-        hands[:, s] = (1 - w) * idle + w * np.where(has[:, None], grasp_pts[:, s], idle)
+        # Reach along an arc (forward bulge mid-way) so the hand never passes through the shoulder.
+        bulge = (np.sin(np.pi * weight) * 0.15)[:, None] * fw
+        hands[:, s] = (1 - w) * idle + w * np.where(has[:, None], grasp_pts[:, s], idle) + bulge
         idle_pole = normalize(-fw + 0.3 * out - 0.2 * up)
         grasp_pole = normalize(-0.4 * fw - 0.7 * up + 0.7 * out)
         poles[:, s] = normalize((1 - w) * idle_pole + w * grasp_pole)

@@ -68,7 +68,8 @@ def generate_checked(spec: SequenceSpec, max_attempts: int = MAX_ATTEMPTS, keep_
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as err:
             failures.append(f"attempt {attempt}: error {err}")
             continue
-        res = check_sequence(gen.record, mesh, joints=gen.joints, foot_heights=(body.ankle_height, body.toe_height))
+        res = check_sequence(gen.record, mesh, joints=gen.joints, foot_heights=(body.ankle_height, body.toe_height),
+                             fast_fail=True)
         if res.ok:
             out = {"record": gen.record, "attempts": attempt + 1, "failures": failures, "metrics": res.metrics,
                    "index": spec.index}

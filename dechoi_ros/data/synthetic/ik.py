@@ -43,25 +43,37 @@ def aim_rotation(u_model: np.ndarray, r_model: np.ndarray, d_world: np.ndarray, 
 
 
 def two_bone_positions(root: np.ndarray, target: np.ndarray, l1: float, l2: float, pole: np.ndarray,
-                       max_stretch: float = 0.9995) -> tuple[np.ndarray, np.ndarray]:
-    """Middle-joint and end positions of a two-bone chain reaching for ``target``.
+                       max_stretch: float = 0.9995) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Middle-joint and end positions of a two-bone chain reaching for ``target``, and the bend-plane normal.
 
     The chain bends towards ``pole``; out-of-reach targets are clamped onto the
     reachable shell along the root->target line (the end then misses by the
-    excess, which the physical checks catch).
+    excess, which the physical checks catch). Use :func:`bend_reference` with the
+    normal to twist the bones continuously (a pole-based twist flips when a bone
+    lines up with the pole).
     """
     to_t = target - root
     dist = np.linalg.norm(to_t, axis=-1, keepdims=True)
     d = to_t / np.maximum(dist, EPS)
-    lo, hi = abs(l1 - l2) + 1e-4, (l1 + l2) * max_stretch
-    dist_c = np.clip(dist, lo, hi)
+    lo, total = abs(l1 - l2) + 1e-4, l1 + l2
+    # Soft reach limit: near full extension the elbow/knee position is infinitely sensitive to the
+    # target distance (d sin/d cos -> inf), so distances beyond 92 % approach the limit smoothly.
+    knee = 0.92 * total
+    span = (max_stretch - 0.92) * total
+    soft = knee + span * (1.0 - np.exp(-(dist - knee) / span))
+    dist_c = np.clip(np.where(dist > knee, soft, dist), lo, total * max_stretch)
     cos_a = np.clip((l1 ** 2 + dist_c ** 2 - l2 ** 2) / (2 * l1 * dist_c), -1.0, 1.0)
     sin_a = np.sqrt(1.0 - cos_a ** 2)
     frame = orthonormal_frame(d, pole)
     bend = frame[..., :, 1]
     mid = root + l1 * (cos_a * d + sin_a * bend)
     end = root + dist_c * d
-    return mid, end
+    return mid, end, frame[..., :, 2]
+
+
+def bend_reference(normal: np.ndarray, bone_dir: np.ndarray) -> np.ndarray:
+    """The in-plane direction perpendicular to a bone (well defined for any bend angle)."""
+    return np.cross(normal, normalize(bone_dir))
 
 
 def rot_x(angle) -> np.ndarray:

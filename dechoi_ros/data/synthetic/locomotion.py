@@ -123,6 +123,10 @@ def plan_feet(body: SubjectBody, pelvis_xy: np.ndarray, heading: np.ndarray, rng
                     side = other
                 elif errs[last_side] > threshold * 1.6:
                     side = last_side
+                # A foot left far behind the hips steps now, whatever the alternation says.
+                lag = [np.linalg.norm(planted[s] - ideal(s, t)[0]) for s in (0, 1)]
+                if max(lag) > 0.42:
+                    side = int(np.argmax(lag))
                 if side is not None:
                     pos, yw = ideal(side, t1 + lead)
                     swing = (side, t, t1, planted[side].copy(), pos, planted_yaw[side], yw)
@@ -136,7 +140,7 @@ def plan_feet(body: SubjectBody, pelvis_xy: np.ndarray, heading: np.ndarray, rng
                 ankles[t, s, :2] = start + (end - start) * m
                 ankles[t, s, 2] = ankle_h + min(clearance, 0.02 + 0.25 * dist) * np.sin(np.pi * u)
                 yaw[t, s] = y0 + angle_diff(y1, y0) * m
-                pitch[t, s] = 0.25 * np.sin(2 * np.pi * u) * min(1.0, dist / 0.3) * -1.0
+                pitch[t, s] = 0.0
                 stance[t, s] = u <= 0.0
             else:
                 ankles[t, s, :2] = planted[s]
@@ -165,8 +169,8 @@ def _fill_kick(k: Kick, planted, planted_yaw, ankle_h, ankles, yaw, pitch, stanc
     spline = CubicHermiteSpline(knots_t, knots_x, vel)
     for t in range(k.t_start, min(k.t_end, T - 1) + 1):
         ankles[t, s] = spline(t)
-        ankles[t, s, 2] = max(ankles[t, s, 2], ankle_h)
-        yaw[t, s] = planted_yaw[s]
         u = (t - k.t_start) / max(k.t_end - k.t_start, 1)
-        pitch[t, s] = 0.35 * np.sin(np.pi * u)
+        ankles[t, s, 2] = max(ankles[t, s, 2], ankle_h + 0.1 * np.sin(np.pi * u) ** 0.5)
+        yaw[t, s] = planted_yaw[s]
+        pitch[t, s] = 0.2 * np.sin(np.pi * u)
         stance[t, s] = False

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dechoi_ros.data.synthetic.ik import (
-    MODEL_TO_WORLD, aim_rotation, body_rotation, heading_vectors, normalize, rot_x, rot_y, rot_z,
+    MODEL_TO_WORLD, aim_rotation, bend_reference, body_rotation, heading_vectors, normalize, rot_x, rot_y, rot_z,
     two_bone_positions,
 )
 from dechoi_ros.data.synthetic.subjects import SubjectBody
@@ -72,10 +72,10 @@ def pose_body(body: SubjectBody, c: Controls) -> tuple[np.ndarray, np.ndarray]:
         foot_fw, _ = heading_vectors(fy)
         pole = normalize(foot_fw + 0.15 * (fw - foot_fw))
         l1, l2 = body.bone(knee), body.bone(ankle)
-        mid, end = two_bone_positions(P[:, hip], c.ankles[:, side], l1, l2, pole)
-        G[:, hip] = aim_rotation(off[knee], LEG_REF, mid - P[:, hip], pole)
+        mid, end, normal = two_bone_positions(P[:, hip], c.ankles[:, side], l1, l2, pole)
+        G[:, hip] = aim_rotation(off[knee], LEG_REF, mid - P[:, hip], bend_reference(normal, mid - P[:, hip]))
         P[:, knee] = P[:, hip] + _apply(G[:, hip], off[knee])
-        G[:, knee] = aim_rotation(off[ankle], LEG_REF, end - P[:, knee], pole)
+        G[:, knee] = aim_rotation(off[ankle], LEG_REF, end - P[:, knee], bend_reference(normal, end - P[:, knee]))
         P[:, ankle] = P[:, knee] + _apply(G[:, knee], off[ankle])
         G[:, ankle] = rot_z(fy) @ MODEL_TO_WORLD @ rot_x(c.foot_pitch[:, side])
         P[:, toe] = P[:, ankle] + _apply(G[:, ankle], off[toe])
@@ -88,10 +88,11 @@ def pose_body(body: SubjectBody, c: Controls) -> tuple[np.ndarray, np.ndarray]:
         wrist_target = c.hands[:, side] - _apply(Gw, off[hand])
         pole = c.elbow_pole[:, side]
         l1, l2 = body.bone(elbow), body.bone(wrist)
-        mid, end = two_bone_positions(P[:, shoulder], wrist_target, l1, l2, pole)
-        G[:, shoulder] = aim_rotation(off[elbow], ARM_REF, mid - P[:, shoulder], pole)
+        mid, end, normal = two_bone_positions(P[:, shoulder], wrist_target, l1, l2, pole)
+        up_dir, fore_dir = mid - P[:, shoulder], end - mid
+        G[:, shoulder] = aim_rotation(off[elbow], ARM_REF, up_dir, bend_reference(normal, up_dir))
         P[:, elbow] = P[:, shoulder] + _apply(G[:, shoulder], off[elbow])
-        G[:, elbow] = aim_rotation(off[wrist], ARM_REF, end - P[:, elbow], pole)
+        G[:, elbow] = aim_rotation(off[wrist], ARM_REF, fore_dir, bend_reference(normal, fore_dir))
         P[:, wrist] = P[:, elbow] + _apply(G[:, elbow], off[wrist])
         G[:, wrist] = Gw
         P[:, hand] = P[:, wrist] + _apply(Gw, off[hand])

@@ -162,12 +162,12 @@ def lift_move_put(scene: Scene, tl: Timeline, overhead: bool = False, with_appro
         off[0] = -max(tl.rel[1][0] - 0.12, 0.0)
     else:
         off = carry_offsets(scene, tl, rng.uniform(0.85, 1.05))
-    tl.move_relative(frames(rng.uniform(0.6, 0.9) + (0.5 if overhead else 0.0)), d_pos=off, phase="lift")
+    tl.move_relative(frames(rng.uniform(0.6, 0.9) + (0.8 if overhead else 0.0)), d_pos=off, phase="lift")
     goal, final = carry_goal(scene, tl, 0.8, 2.0 if not overhead else 1.3)
     speed = rng.uniform(0.6, 0.85)
     tl.walk(goal, final, frames(np.linalg.norm(goal - tl.pelvis_xy) / speed + 0.4), mode="forward", phase="carry")
     tl.stand(frames(rng.uniform(0.1, 0.3)))
-    tl.move_relative(frames(rng.uniform(0.6, 0.9) + (0.4 if overhead else 0.0)), d_pos=-off, phase="put_down")
+    tl.move_relative(frames(rng.uniform(0.6, 0.9) + (0.9 if overhead else 0.0)), d_pos=-off, phase="put_down")
     release_and_back(scene, tl)
 
 
@@ -226,7 +226,7 @@ def kick_object(scene: Scene, tl: Timeline, walk_back: bool = True) -> None:
     point, _, _ = closest_surface_points(scene.mesh, local)
     toe_world = tl.obj_rot @ point[0] + tl.obj_pos - fw * 0.025
     toe_world[2] = max(toe_world[2], body.toe_height + 0.02)
-    G_foot = rot_z(tl.heading) @ MODEL_TO_WORLD @ rot_x(0.3)
+    G_foot = rot_z(tl.heading) @ MODEL_TO_WORLD @ rot_x(0.2 * np.sin(np.pi * 0.58))
     toe_off = body.rest_offsets[10 + side]
     ankle_at_impact = toe_world - G_foot @ toe_off
     direction = fw.copy()

@@ -30,6 +30,15 @@ def _slerp(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
     return Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([Ra, Rb])))(np.clip(s, 0, 1)).as_matrix()
 
 
+def cruise_profile(n: int, ramp: float = 0.3) -> np.ndarray:
+    """Progress 0 -> 1 over n frames with smooth speed-up, a cruise and a smooth stop (peak ~1.4x mean)."""
+    u = (np.arange(n + 1) + 0.5) / (n + 1)
+    v = min_jerk(np.clip(u / ramp, 0, 1)) * min_jerk(np.clip((1 - u) / ramp, 0, 1))
+    pos = np.cumsum(v)
+    pos = (pos - pos[0]) / max(pos[-1] - pos[0], 1e-12)
+    return pos[1:]
+
+
 @dataclass
 class Grasp:
     """Hand targets in the object frame (left, right): surface points and outward normals."""
@@ -120,7 +129,7 @@ class Timeline:
         to the final heading (short repositioning, turning in place).
         """
         n = max(int(n), 2)
-        s = min_jerk(np.arange(1, n + 1) / n)
+        s = cruise_profile(n)
         start = self.pelvis_xy.copy()
         target = np.asarray(target_xy, float)
         xy = start + (target - start)[None] * s[:, None]

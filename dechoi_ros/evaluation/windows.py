@@ -1,0 +1,99 @@
+"""Evaluator-ready windows: joint positions in metres plus the instruction of each window.
+
+They come from a dataset's window cache (unnormalised features of the canonical
+frame; joint positions are channels 12:84) or from a small fixture file. The
+fixture stores joints quantised to 0.1 mm and delta-coded over time as int16, so
+a few dozen windows fit in a few hundred KB and tests run without the dataset.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dechoi_ros.body.skeleton import NUM_JOINTS
+from dechoi_ros.data.layout import JOINT_POS
+from dechoi_ros.errors import DataFileError
+
+FIXTURE_FORMAT = "dechoi-evaluator-windows-1"
+#: Quantisation step of the fixture's joint positions (metres).
+FIXTURE_STEP = 1e-4
+
+
+@dataclass
+class EvaluatorWindows:
+    """``joints`` (N, T, 24, 3) float32 metres (canonical frame), ``texts`` and ``seq_names`` (N)."""
+
+    joints: np.ndarray
+    texts: list[str]
+    seq_names: list[str]
+
+    def __post_init__(self) -> None:
+        self.joints = np.asarray(self.joints, dtype=np.float32)
+        if self.joints.ndim != 4 or self.joints.shape[2:] != (NUM_JOINTS, 3):
+            raise DataFileError(f"evaluator windows: joints must be (N, T, {NUM_JOINTS}, 3), got {self.joints.shape}")
+        if not (len(self.texts) == len(self.seq_names) == len(self.joints)):
+            raise DataFileError("evaluator windows: joints, texts and seq_names differ in length")
+        self.texts, self.seq_names = [str(t) for t in self.texts], [str(s) for s in self.seq_names]
+
+    def __len__(self) -> int:
+        return len(self.joints)
+
+    @property
+    def subjects(self) -> np.ndarray:
+        """Subject number of each window (from ``subN_object_take``)."""
+        from dechoi_ros.data.records import subject_id
+
+        return np.asarray([subject_id(s) for s in self.seq_names], dtype=np.int64)
+
+    def subset(self, index) -> "EvaluatorWindows":
+        idx = np.asarray(index)
+        if idx.dtype == bool:
+            idx = np.nonzero(idx)[0]
+        return EvaluatorWindows(self.joints[idx], [self.texts[i] for i in idx], [self.seq_names[i] for i in idx])
+
+    @classmethod
+    def from_features(cls, features_metric: np.ndarray, texts, seq_names) -> "EvaluatorWindows":
+        """From (N, T, 216) features with positions in metres."""
+        f = np.asarray(features_metric, dtype=np.float32)
+        return cls(f[..., JOINT_POS].reshape(*f.shape[:2], NUM_JOINTS, 3), list(texts), list(seq_names))
+
+    @classmethod
+    def from_data_dir(cls, data_dir: str | Path, split: str = "train", mode: str = "stride") -> "EvaluatorWindows":
+        """All windows of a split from the dataset's window cache (built if missing)."""
+        from dechoi_ros.data.dataset import load_window_cache
+
+        cache = load_window_cache(data_dir, split, mode)
+        return cls.from_features(cache["features"], cache["text"], cache["seq_name"])
+
+    # ------------------------------------------------------------------ fixture file
+    def save_fixture(self, path: str | Path) -> Path:
+        """Write the compact int16 delta-coded fixture (``np.savez_compressed``)."""
+        q = np.round(self.joints.astype(np.float64) / FIXTURE_STEP).astype(np.int64)
+        delta = np.diff(q, axis=1)
+        if np.abs(delta).max(initial=0) > np.iinfo(np.int16).max:
+            raise DataFileError("evaluator windows: a joint moves more than 3.2 m in one frame; cannot quantise")
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, format=np.asarray(FIXTURE_FORMAT), first=q[:, 0].astype(np.int32),
+                            delta=delta.astype(np.int16), texts=np.asarray(self.texts, dtype=str),
+                            seq_names=np.asarray(self.seq_names, dtype=str), step=np.asarray(FIXTURE_STEP))
+        return path
+
+    @classmethod
+    def load_fixture(cls, path: str | Path) -> "EvaluatorWindows":
+        path = Path(path)
+        if not path.is_file():
+            raise DataFileError(f"{path}: evaluator fixture not found")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if str(data["format"]) != FIXTURE_FORMAT:
+                    raise DataFileError(f"{path}: not a {FIXTURE_FORMAT} file")
+                first, delta = data["first"].astype(np.int64), data["delta"].astype(np.int64)
+                step = float(data["step"])
+                texts, names = list(data["texts"]), list(data["seq_names"])
+        except (OSError, ValueError, KeyError) as err:
+            raise DataFileError(f"{path}: unreadable evaluator fixture ({err})") from None
+        q = np.concatenate([first[:, None], first[:, None] + np.cumsum(delta, axis=1)], axis=1)
+        return cls((q * step).astype(np.float32), texts, names)
