@@ -162,3 +162,9 @@ def test_inconsistent_arrays_raise(tmp_path):
     with pytest.raises(BodyModelError, match="non-finite") as info:
         BodyModel.load(broken)
     _one_line(info.value, broken)
+
+
+def test_mannequin_is_gender_neutral(bm):
+    assert BodyModel.load(gender="female") is bm
+    with pytest.raises(BodyModelError, match="gender"):
+        BodyModel.load(gender="robot")

@@ -105,3 +105,12 @@ def test_heading_of_yawed_upright_body(yaw):
     # Undoing the heading makes the body face world +x.
     faced = rot.yaw_rotation(-rot.heading_angle(R)) @ R
     np.testing.assert_allclose(faced @ np.array([0, 0, 1.0]), [1, 0, 0], atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-math.pi + 1e-3, math.pi - 1e-3, width=64))
+def test_upright_rotation_stands_the_body_up_facing_heading(h):
+    R = rot.upright_rotation(np.array(h))
+    np.testing.assert_allclose(R @ np.array([0.0, 1.0, 0.0]), [0, 0, 1], atol=1e-12)  # model up -> world up
+    np.testing.assert_allclose(rot.heading_angle(R), h, atol=1e-9)
+    np.testing.assert_allclose(R @ np.array([0.0, 0.0, 1.0]), [math.cos(h), math.sin(h), 0], atol=1e-12)

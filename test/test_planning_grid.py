@@ -108,15 +108,33 @@ def test_procedural_scene_is_seeded_and_walkable():
 
 
 def test_load_scene_mesh_converts_y_up(tmp_path):
-    box = _box(0, 0, 0, 1.0, 2.0, 0.5)  # y-up file: 2 m tall along y
+    # A y-up file: a 4 x 4 m floor sheet at y = -0.3 (normal +y) and a box 2 m tall along y on it.
+    floor = trimesh.Trimesh(vertices=[[0, -0.3, 0], [4, -0.3, 0], [4, -0.3, -4], [0, -0.3, -4]],
+                            faces=[[0, 1, 2], [0, 2, 3]])
+    assert floor.face_normals[0, 1] > 0.99
+    box = _box(1.0, -0.3, -2.0, 2.0, 1.7, -1.5)
     path = tmp_path / "room.ply"
-    box.export(path)
+    trimesh.util.concatenate([floor, box]).export(path)
     scene = load_scene_mesh(path, up_axis="y")
     bounds = scene.bounds
-    np.testing.assert_allclose(bounds[1] - bounds[0], [1.0, 0.5, 2.0], atol=1e-9)
-    assert bounds[0, 2] == pytest.approx(0.0)
+    np.testing.assert_allclose(bounds[1] - bounds[0], [4.0, 4.0, 2.0], atol=1e-6)
+    assert bounds[0, 2] == pytest.approx(0.0, abs=1e-6)  # the floor sheet is at z = 0
+    grid = project_scene(scene)
+    assert grid.occupied[_cell(grid, 1.5, 1.75)] and not grid.occupied[_cell(grid, 3.0, 3.0)]
     z_up = load_scene_mesh(path, up_axis="z")
-    np.testing.assert_allclose(z_up.bounds[1] - z_up.bounds[0], [1.0, 2.0, 0.5], atol=1e-9)
+    np.testing.assert_allclose(z_up.bounds[1] - z_up.bounds[0], [4.0, 2.0, 4.0], atol=1e-6)
+
+
+def test_loaded_y_up_scene_projects_like_the_original(tmp_path):
+    built = procedural_scene(5)
+    merged = trimesh.util.concatenate(built.scene.dump())
+    merged.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))  # z-up -> y-up
+    path = tmp_path / "scene.glb"
+    merged.export(path)
+    loaded = load_scene_mesh(path, up_axis="y")
+    a, b = project_scene(built), project_scene(loaded)
+    assert a.shape == b.shape
+    assert (a.occupied != b.occupied).mean() < 0.002  # the floor slab is not mistaken for the floor level
 
 
 def test_load_scene_mesh_errors_name_the_file(tmp_path):

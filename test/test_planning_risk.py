@@ -99,3 +99,21 @@ def test_field_at_cells_equals_the_map():
     m = field.grid_map()
     cells = np.stack([rng.integers(0, 60, 50), rng.integers(0, 80, 50)], axis=1)
     np.testing.assert_allclose(field.at(cells), m[cells[:, 0], cells[:, 1]], atol=1e-12)
+
+
+def test_reweighted_patches_equal_the_map():
+    from dechoi_ros.planning.risk import PatchBank
+
+    rng = np.random.default_rng(1)
+    obs = [rng.uniform([-1.0, 0.5], [3.0, 3.5]) for _ in range(2)]
+    fields = [counterpart_field(GRID, o, o + np.cumsum(rng.normal(0, 0.1, (12, 2)), axis=0), radius_cells=4.0)
+              for o in obs]
+    from dechoi_ros.planning.risk import RiskField
+
+    bank = RiskField.concat(fields)
+    patches = PatchBank(bank)
+    for _ in range(3):
+        wts = rng.random(len(bank.weights)) * (rng.random(len(bank.weights)) < 0.6)
+        padded = patches.padded_costs(wts, 4.0).reshape(GRID.shape[0] + 2, GRID.shape[1] + 2)
+        np.testing.assert_allclose(padded[1:-1, 1:-1], 4.0 * bank.with_weights(wts).grid_map(), atol=1e-12)
+        assert not padded[0].any() and not padded[:, -1].any()

@@ -104,3 +104,12 @@ def test_missing_checkpoints_is_one_clear_line(tmp_path):
     with pytest.raises(DechoiError, match="no checkpoint shipped") as info:
         load_pipeline(tmp_path)
     assert "\n" not in str(info.value)
+
+
+def test_a_continued_request_starts_where_the_last_one_ended(pipeline, result):
+    from dechoi_ros.synthesis.request import continue_request
+
+    nxt = synthesize(continue_request(result, goal=[2.0, 1.0], instruction="Push the box.", seed=4), pipeline=pipeline)
+    assert np.allclose(nxt.joints[0, 0], result.joints[-1, 0], atol=1e-4)
+    assert np.allclose(nxt.object_centroids()[0], result.object_centroids()[-1], atol=1e-4)
+    assert np.allclose(nxt.object_centroids()[-1, :2], [2.0, 1.0], atol=1e-4)

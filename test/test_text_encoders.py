@@ -46,13 +46,10 @@ def test_minilm_pooled_equals_sentence_transformers(minilm):
     assert torch.allclose(features.pooled, reference.cpu(), atol=1e-5)
 
 
-def test_minilm_unnormalised_pooled_is_masked_mean_of_tokens(minilm):
-    from dechoi_ros.text.minilm import MiniLMTextEncoder
-
-    raw = MiniLMTextEncoder(normalize=False)
-    f = raw.encode(TEXTS)
+def test_minilm_pooled_is_the_normalised_masked_mean_of_tokens(minilm):
+    f = minilm.encode(TEXTS)
     mean = (f.tokens * f.mask.unsqueeze(-1)).sum(1) / f.mask.sum(1, keepdim=True)
-    assert torch.allclose(f.pooled, mean, atol=1e-5)
+    assert torch.allclose(f.pooled, torch.nn.functional.normalize(mean, dim=1), atol=1e-5)
 
 
 def test_minilm_mask_matches_token_counts(minilm):

@@ -80,3 +80,17 @@ def test_unreadable_or_foreign_checkpoints_raise_one_line_errors(tmp_path):
     atomic_save(weights_payload("tg", {}, {}), tmp_path / "w.pt")
     with pytest.raises(DataFileError, match="format"):
         load_checkpoint(tmp_path / "w.pt", expect=TRAIN_FORMAT)
+
+
+def test_warm_start_keeps_weights_and_steps_but_takes_the_new_data_statistics(tmp_path):
+    _trainer(_cfg(tmp_path, max_steps=3)).train(progress=False)
+    data_b, lo_b, hi_b = window_tensors(8, frames=16, seed=5)
+    cfg = _cfg(tmp_path, out_dir=str(tmp_path / "run_b"), max_steps=5)
+    tr = Trainer(cfg, data_b, data_b, random_text_bank(), lo_b, hi_b)
+    tr.warm_start(tmp_path / "run" / "last.pt")
+    old = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
+    assert tr.step == 3
+    assert torch.equal(tr.model.denoiser.out_proj.weight, old["model"]["denoiser.out_proj.weight"])
+    assert torch.equal(tr.model.feat_lo, lo_b) and torch.equal(tr.ema.module.feat_hi, hi_b)
+    tr.train(progress=False)
+    assert tr.step == 5 and tr.ema_weights()["meta"]["data"]["warm_start"]["steps"] == 3

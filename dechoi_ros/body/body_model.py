@@ -148,7 +148,8 @@ class BodyModel:
                 raise ValueError("the rest mesh has non-finite vertices")
         except Exception as exc:
             msg = str(exc).splitlines()[0] if str(exc) else ""
-            raise BodyModelError(f"{path}: smplx cannot run a model from this file ({type(exc).__name__}: {msg})") from None
+            raise BodyModelError(
+                f"{path}: smplx cannot run a model from this file ({type(exc).__name__}: {msg})") from None
         self.smplx.eval()
         for p in self.smplx.parameters():
             p.requires_grad_(False)
@@ -174,11 +175,19 @@ class BodyModel:
 
     @classmethod
     def load(cls, path: str | Path | None = None, gender: str = "neutral") -> "BodyModel":
-        """``path``, else ``$DECHOI_SMPLX_MODEL``, else the shipped mannequin; cached per (path, gender)."""
+        """``path``, else ``$DECHOI_SMPLX_MODEL``, else the shipped mannequin; cached per (file, gender).
+
+        ``path`` may be an SMPL-X ``.npz``/``.pkl`` file or a folder holding ``SMPLX_<GENDER>.npz|pkl``.
+        The mannequin is gender-neutral: asking it for another gender gives the same model.
+        """
         gender = (gender or "neutral").lower()
         if gender not in ("neutral", "male", "female"):
             raise BodyModelError(f"unknown body-model gender {gender!r} (expected neutral, male or female)")
         resolved, is_mannequin = _resolve(path, gender)
+        # One model per file: a file fixes the body (a folder picks SMPLX_<GENDER> above); the mannequin is neutral.
+        stem = resolved.stem.upper()
+        gender = "neutral" if is_mannequin else next(
+            (g for g in ("female", "male", "neutral") if stem.endswith(g.upper())), gender)
         key = (str(resolved.resolve()) if resolved.exists() else str(resolved), gender)
         with cls._lock:
             if key not in cls._cache:
@@ -215,13 +224,14 @@ class BodyModel:
 
     @torch.no_grad()
     def forward(self, betas, root_orient, pose_body, trans, return_vertices: bool = True,
-                chunk: int = 256) -> BodyOutput:
+                chunk: int = 64) -> BodyOutput:
         """Joints (T, 24, 3) float32 and vertices (T, V, 3) float32 (or None), in chunks of ``chunk`` frames."""
         ro = torch.as_tensor(np.asarray(root_orient), dtype=torch.float32).reshape(-1, 3)
         pb = torch.as_tensor(np.asarray(pose_body), dtype=torch.float32).reshape(-1, 63)
         tr = torch.as_tensor(np.asarray(trans), dtype=torch.float32).reshape(-1, 3)
         if not (ro.shape[0] == pb.shape[0] == tr.shape[0]):
-            raise ValueError(f"frame counts differ: root_orient {ro.shape[0]}, pose_body {pb.shape[0]}, trans {tr.shape[0]}")
+            raise ValueError(f"frame counts differ: root_orient {ro.shape[0]}, "
+                             f"pose_body {pb.shape[0]}, trans {tr.shape[0]}")
         T = ro.shape[0]
         if not return_vertices:  # joints only: the exact FK of the rest skeleton, much cheaper than skinning
             rest = self.rest_joints(betas)

@@ -105,7 +105,10 @@ def smplx_params_to_local(root_orient, pose_body):
 
 
 def local_to_smplx_params(local_rot):
-    """Inverse of :func:`smplx_params_to_local`: ``[..., >=22, 3, 3]`` -> ``(root_orient [..., 3], pose_body [..., 63])``."""
+    """Inverse of :func:`smplx_params_to_local`.
+
+    ``[..., >=22, 3, 3]`` -> ``(root_orient [..., 3], pose_body [..., 63])``.
+    """
     is_numpy = isinstance(local_rot, np.ndarray)
     lr = to_torch(local_rot)[..., :NUM_ROT_JOINTS, :, :]
     aa = matrix_to_axis_angle(lr)

@@ -22,7 +22,7 @@ from dechoi_ros.body.mannequin_shape import (
     LEFT_HAND_START, NUM_SMPLX_JOINTS, RIGHT_HAND_START, SMPLX_PARENTS, build_surface, leaf_tips55,
     rest_joints55,
 )
-from dechoi_ros.body.vertex_sets import VERTEX_SET_NAMES, vertex_sets_from_weights  # noqa: F401
+from dechoi_ros.body.vertex_sets import vertex_sets_from_weights
 from dechoi_ros.settings import ASSETS_DIR
 
 MANNEQUIN_DIR = ASSETS_DIR / "mannequin"
@@ -112,7 +112,8 @@ def skinning_weights(verts: np.ndarray, faces: np.ndarray, J: np.ndarray, plan) 
     Each vertex belongs to the solid nearest to it; it may be moved by that
     solid's joint, its parent and its children, blended by the distance to
     their bones (softmax, 1.2 cm scale), then smoothed over the mesh so that
-    the blends near joints are gradual and the surface stays intact under pose.
+    the blends near joints are gradual and the surface stays intact under pose;
+    weight shared by two siblings goes to their parent (see :func:`_merge_siblings`).
     """
     prims = plan.all()
     sdf = np.stack([p.sdf(verts) for p in prims], axis=1)
@@ -202,7 +203,8 @@ def _shape_specs() -> list[dict]:
         {"name": "height", "offset": {j: 0.045 for j in all_joints}, "radial": {j: 0.045 for j in all_joints}},
         {"name": "girth", "radial": {**{j: 0.10 for j in torso}, **{j: 0.07 for j in limbs}, 12: 0.05, 13: 0.06,
                                      14: 0.06, 7: 0.02, 8: 0.02, 20: 0.03, 21: 0.03}},
-        {"name": "legs_vs_torso", "offset": {**{j: 0.05 for j in legs_upper + legs_lower}, **{j: -0.04 for j in spine}}},
+        {"name": "legs_vs_torso",
+         "offset": {**{j: 0.05 for j in legs_upper + legs_lower}, **{j: -0.04 for j in spine}}},
         {"name": "arm_length", "offset": {j: 0.06 for j in arms}},
         {"name": "shoulder_width", "offset": {16: (0.14, 0.0, 0.0), 17: (0.14, 0.0, 0.0)}, "radial": {9: 0.03}},
         {"name": "hip_width", "offset": {1: (0.14, 0.0, 0.0), 2: (0.14, 0.0, 0.0)}, "radial": {0: 0.05}},

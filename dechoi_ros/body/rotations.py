@@ -16,6 +16,8 @@ Conventions
   for the root's global rotation ``R``; :func:`heading_angle` is the angle of
   that direction projected on the floor, measured from world ``+x`` towards
   world ``+y``. ``yaw_rotation(-heading_angle(R)) @ R`` therefore faces ``+x``.
+  An SMPL-X body standing upright in the world (model y -> world z) has the root
+  rotation :func:`upright_rotation` ``(heading)``; at heading 0 it faces world +x.
 """
 from __future__ import annotations
 
@@ -144,3 +146,15 @@ def heading_angle(R: torch.Tensor) -> torch.Tensor:
     """
     forward = _float(R)[..., :, 2]
     return torch.atan2(forward[..., 1], forward[..., 0])
+
+
+@_same_type
+def upright_rotation(heading: torch.Tensor) -> torch.Tensor:
+    """Root rotation that stands an SMPL-X body (y up, facing +z) upright in the z-up world facing ``heading``.
+
+    ``heading_angle(upright_rotation(h)) == h``; model +y maps to world +z.
+    """
+    heading = _float(heading)
+    zero = torch.zeros_like(heading)
+    stand = torch.stack([zero + torch.pi / 2, zero, zero], dim=-1)  # model y -> world z, forward -> world -y
+    return yaw_rotation(heading + torch.pi / 2) @ roma.rotvec_to_rotmat(stand)

@@ -36,6 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument("--risk-mode", choices=("auto", "points", "gaussian"), default="auto")
     bench.add_argument("--pngs", type=int, default=3, help="pictures per table")
     bench.add_argument("--seed", type=int, default=0, help="first scenario seed")
+    bench.add_argument("--name", default="planning_bench", help="report file stem (NAME.md, NAME.csv)")
     bench.set_defaults(func=_bench)
 
 
@@ -85,11 +86,12 @@ def _bench(args: argparse.Namespace) -> int:
     from dechoi_ros.planning.bench import run_benchmark
 
     res = run_benchmark(args.out, n_single=args.single, n_multi=args.multi, predictor=args.predictor,
-                        risk_mode=args.risk_mode, n_png=args.pngs, seed0=args.seed)
+                        risk_mode=args.risk_mode, n_png=args.pngs, seed0=args.seed,
+                        name=args.name)
     for s in res["summary"]:
         print(f"{s['table']:17s} {s['method']:18s} success {s['success_rate']:.1%} collision {s['collision_rate']:.1%}"
               f" length x{s['length_ratio_mean']:.3f} wait {s['wait_s_mean']:.2f} s"
               f" re-plan {s['replan_ms_median']:.1f}/{s['replan_ms_p95']:.1f} ms wall,"
               f" {s['replan_cpu_ms_median']:.1f}/{s['replan_cpu_ms_p95']:.1f} ms CPU (median/p95)")
-    print(f"wrote {args.out}/planning_bench.md ({res['wall_s']:.0f} s)")
+    print(f"wrote {args.out}/{args.name}.md ({res['wall_s']:.0f} s)")
     return 0

@@ -23,6 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", help="dataset folder (overrides data_dir of the config)")
     p.add_argument("--out", help="output folder (overrides out_dir of the config)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt if it exists")
+    p.add_argument("--init-from", help="warm start from another run's last.pt (other data; this data's stats)")
     p.add_argument("--max-steps", type=int, help="stop after this many optimizer steps in total")
     p.add_argument("--max-minutes", type=float, help="stop after this many minutes of this process")
     p.add_argument("--threads", type=int, help="torch intra-op threads (default: num_threads of the config)")
@@ -52,7 +53,8 @@ def handle(args: argparse.Namespace) -> int:
         from dechoi_ros.training.distributed import init_from_env
         rank, _ = init_from_env()
     try:
-        summary = run_training(cfg, resume=args.resume, progress=not args.no_progress and rank == 0)
+        summary = run_training(cfg, resume=args.resume, progress=not args.no_progress and rank == 0,
+                               init_from=args.init_from)
     finally:
         if args.ddp:
             from dechoi_ros.training.distributed import shutdown
@@ -62,7 +64,7 @@ def handle(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_training(cfg, resume: bool = False, progress: bool = True) -> dict:
+def run_training(cfg, resume: bool = False, progress: bool = True, init_from: str | None = None) -> dict:
     """Load data, encode the instructions once, train; the summary of :meth:`Trainer.train`."""
     from pathlib import Path
 
@@ -84,4 +86,4 @@ def run_training(cfg, resume: bool = False, progress: bool = True) -> dict:
         bank.save(bank_path)
     meta = dict(data.meta, text_encoder=cfg.text_encoder, distinct_texts=len(bank.texts))
     trainer = Trainer(cfg, data.train, data.val, bank, data.feat_lo, data.feat_hi, data_meta=meta)
-    return trainer.train(resume=resume, progress=progress)
+    return trainer.train(resume=resume, progress=progress, init_from=init_from)

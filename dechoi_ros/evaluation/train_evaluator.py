@@ -64,6 +64,8 @@ class EvaluatorTrainConfig:
         unknown = sorted(set(data) - {f.name for f in fields(cls)})
         if unknown:
             raise DechoiError(f"{path}: unknown evaluator training option(s) {', '.join(unknown)}")
+        if not data.get("out"):
+            data["out"] = str(EVALUATOR_PATH)
         return cls(**data)
 
 
@@ -127,7 +129,7 @@ def train_evaluator(cfg: EvaluatorTrainConfig, command: str = "", progress: bool
     meta_base = {"train_config": asdict(cfg), "command": command, "data_dir": str(cfg.data_dir),
                  "train_windows": int(len(train_rows)), "val_windows": int(len(val_rows)),
                  "distinct_texts": len(bank.texts), "groups": int(groups.max()) + 1,
-                 "torch": torch.__version__, "python": platform.python_version()}
+                 "torch": str(torch.__version__), "python": platform.python_version()}
     bar = tqdm(total=cfg.max_steps, desc="train evaluator", unit="step", disable=not progress)
     step = 0
     for step in range(cfg.max_steps):

@@ -70,30 +70,51 @@ class EvaluatorWindows:
     # ------------------------------------------------------------------ fixture file
     def save_fixture(self, path: str | Path) -> Path:
         """Write the compact int16 delta-coded fixture (``np.savez_compressed``)."""
-        q = np.round(self.joints.astype(np.float64) / FIXTURE_STEP).astype(np.int64)
-        delta = np.diff(q, axis=1)
-        if np.abs(delta).max(initial=0) > np.iinfo(np.int16).max:
-            raise DataFileError("evaluator windows: a joint moves more than 3.2 m in one frame; cannot quantise")
+        first, delta = quantize_series(self.joints, FIXTURE_STEP)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, format=np.asarray(FIXTURE_FORMAT), first=q[:, 0].astype(np.int32),
-                            delta=delta.astype(np.int16), texts=np.asarray(self.texts, dtype=str),
-                            seq_names=np.asarray(self.seq_names, dtype=str), step=np.asarray(FIXTURE_STEP))
+        np.savez_compressed(path, format=np.asarray(FIXTURE_FORMAT), first=first, delta=delta,
+                            texts=np.asarray(self.texts, dtype=str), seq_names=np.asarray(self.seq_names, dtype=str),
+                            step=np.asarray(FIXTURE_STEP))
         return path
 
     @classmethod
     def load_fixture(cls, path: str | Path) -> "EvaluatorWindows":
-        path = Path(path)
-        if not path.is_file():
-            raise DataFileError(f"{path}: evaluator fixture not found")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                if str(data["format"]) != FIXTURE_FORMAT:
-                    raise DataFileError(f"{path}: not a {FIXTURE_FORMAT} file")
-                first, delta = data["first"].astype(np.int64), data["delta"].astype(np.int64)
-                step = float(data["step"])
-                texts, names = list(data["texts"]), list(data["seq_names"])
-        except (OSError, ValueError, KeyError) as err:
-            raise DataFileError(f"{path}: unreadable evaluator fixture ({err})") from None
-        q = np.concatenate([first[:, None], first[:, None] + np.cumsum(delta, axis=1)], axis=1)
-        return cls((q * step).astype(np.float32), texts, names)
+        data = read_npz(path, FIXTURE_FORMAT)
+        joints = dequantize_series(data["first"], data["delta"], float(data["step"]))
+        return cls(joints, list(data["texts"]), list(data["seq_names"]))
+
+
+def quantize_series(x: np.ndarray, step) -> tuple[np.ndarray, np.ndarray]:
+    """(N, T, ...) floats -> first frame (int32) and frame-to-frame deltas (int16) in units of ``step``.
+
+    ``step`` is a scalar or broadcasts against one frame. Smooth motion has small
+    deltas, which ``np.savez_compressed`` packs well.
+    """
+    q = np.round(np.asarray(x, np.float64) / step).astype(np.int64)
+    delta = np.diff(q, axis=1)
+    if np.abs(delta).max(initial=0) > np.iinfo(np.int16).max:
+        raise DataFileError("fixture: a value changes by more than 32767 quantisation steps in one frame")
+    return q[:, 0].astype(np.int32), delta.astype(np.int16)
+
+
+def dequantize_series(first: np.ndarray, delta: np.ndarray, step) -> np.ndarray:
+    """Inverse of :func:`quantize_series` (float32)."""
+    first = np.asarray(first, np.int64)[:, None]
+    q = np.concatenate([first, first + np.cumsum(np.asarray(delta, np.int64), axis=1)], axis=1)
+    return (q * np.asarray(step, np.float64)).astype(np.float32)
+
+
+def read_npz(path: str | Path, fmt: str) -> dict[str, np.ndarray]:
+    """All arrays of a fixture file whose ``format`` entry is ``fmt``; DataFileError otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(f"{path}: fixture not found")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError) as err:
+        raise DataFileError(f"{path}: unreadable fixture ({err})") from None
+    if str(arrays.get("format", "")) != fmt:
+        raise DataFileError(f"{path}: not a {fmt} file")
+    return arrays

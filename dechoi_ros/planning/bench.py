@@ -173,7 +173,8 @@ def compare_astar_backends(sc: Scenario, result: EpisodeResult, repeats: int = 5
 
 
 def run_benchmark(out_dir: str | Path, n_single: int = 100, n_multi: int = 90, predictor: str = "cv",
-                  risk_mode: str = "auto", n_png: int = 3, seed0: int = 0, progress: bool = True) -> dict:
+                  risk_mode: str = "auto", n_png: int = 3, seed0: int = 0, progress: bool = True,
+                  name: str = "planning_bench") -> dict:
     """Run both tables and write the reports; returns the summary rows."""
     from tqdm import tqdm
 
@@ -204,11 +205,11 @@ def run_benchmark(out_dir: str | Path, n_single: int = 100, n_multi: int = 90, p
             rows.append(EpisodeRow(table, sc.seed, len(sc.counterparts), "static A*", grid_s, static))
             rows.append(EpisodeRow(table, sc.seed, len(sc.counterparts), f"DynaPlan ({predictor})", grid_s, dyn))
             if i < n_png:
-                name = f"{'single' if table.startswith('1') else 'multi'}_seed{sc.seed}.png"
-                plot_episode(sc.grid, dyn, png_dir / name, raw=sc.raw_grid, static_result=static,
+                png = f"{'single' if table.startswith('1') else 'multi'}_seed{sc.seed}.png"
+                plot_episode(sc.grid, dyn, png_dir / png, raw=sc.raw_grid, static_result=static,
                              title=f"{table}, seed {sc.seed}: DynaPlan {'success' if dyn.success else 'failure'}, "
                                    f"static A* {'collides' if static.collided else 'is safe'}")
-                pngs.append(name)
+                pngs.append(png)
             if not backend_rows and dyn.replan_latencies_ms and max(sc.grid.shape) >= 180:
                 backend_rows = compare_astar_backends(sc, dyn)
             bar.update(1)
@@ -216,17 +217,17 @@ def run_benchmark(out_dir: str | Path, n_single: int = 100, n_multi: int = 90, p
     wall = time.time() - t_start
     methods = ["static A*", f"DynaPlan ({predictor})"]
     summary = [summarise(rows, t, m) for t in tables for m in methods]
-    with open(out_dir / "planning_bench.csv", "w", newline="") as f:
+    with open(out_dir / f"{name}.csv", "w", newline="") as f:
         wr = csv.DictWriter(f, fieldnames=SUMMARY_FIELDS)
         wr.writeheader()
         for s in summary:
             wr.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in s.items()})
-    with open(out_dir / "planning_bench_episodes.csv", "w", newline="") as f:
+    with open(out_dir / f"{name}_episodes.csv", "w", newline="") as f:
         dicts = [r.as_dict() for r in rows]
         wr = csv.DictWriter(f, fieldnames=list(dicts[0]))
         wr.writeheader()
         wr.writerows(dicts)
-    _write_markdown(out_dir / "planning_bench.md", summary, backend_rows, pngs, rows, skipped, wall, predictor,
+    _write_markdown(out_dir / f"{name}.md", summary, backend_rows, pngs, rows, skipped, wall, predictor,
                     risk_mode, cfg)
     return {"summary": summary, "backends": backend_rows, "wall_s": wall, "skipped": skipped}
 
@@ -242,7 +243,8 @@ def _write_markdown(path: Path, summary: list[dict], backends: list[dict], pngs:
     lines = [
         "# DynaPlan benchmark (planning only)",
         "",
-        f"Command: `dechoi plan bench --out {path.parent} --predictor {predictor} --risk-mode {risk_mode}`"
+        f"Command: `dechoi plan bench --out {path.parent} --predictor {predictor} --risk-mode {risk_mode}"
+        f" --name {path.stem}`"
         f" ({len(rows) // 2} scenarios, {wall:.0f} s wall on {os.cpu_count()} CPU cores, {platform.machine()};"
         f" load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f}: the machine was shared, so"
         " latencies are pessimistic).",
@@ -285,7 +287,7 @@ def _write_markdown(path: Path, summary: list[dict], backends: list[dict], pngs:
     if skipped:
         lines += ["", f"Seeds skipped because no counterpart could be placed across the agent's path: {len(skipped)}"
                   f" ({'; '.join(skipped[:5])}{' ...' if len(skipped) > 5 else ''})."]
-    lines += ["", "Per-episode rows: `planning_bench_episodes.csv`. Pictures (grid: dark = blocked in the body band,"
+    lines += ["", f"Per-episode rows: `{path.stem}_episodes.csv`. Pictures (grid: dark = blocked in the body band,"
               " light = safety margin; dashed = static plan; blue = executed; coloured = counterparts; dots ="
               " predictions at re-plans; diamonds/circles = detour/wait decisions):", ""]
     lines += [f"![{p}](planning/{p})" for p in pngs]

@@ -11,10 +11,12 @@ detour-or-wait: for w = 0..max_wait predictor steps the agent holds still for
 w * pred_stride steps while the counterparts advance along their predictions,
 the risk map is rebuilt from the advanced state and A* plans from the
 agent's cell; a candidate costs its A* cost + ``wait_cost_per_step`` per held
-step (+ ``collision_penalty`` if it still meets a predicted track); the
-cheapest wins.  Candidates are tried in order of a lower bound (the static
-path length plus the wait cost), so later ones are skipped once they cannot
-win: the choice is exact and usually needs two or three A* runs.
+step (+ ``collision_penalty``, up to twice that for an imminent contact, if
+it still meets a predicted track); the cheapest wins.  "Hold w, then keep the
+current plan" is priced first for every w without any search; those prices
+order the A* runs and bound them (branch and bound: a wait whose static
+lower bound cannot beat the best candidate is skipped), so the choice is the
+exact minimum over the candidates at a fraction of 13 full searches.
 
 Plan consistency: the executed trajectory is append-only; a re-plan replaces
 only the future, starting at the agent's current cell.
@@ -187,24 +189,28 @@ class DynaPlanner:
         idx = np.minimum(np.arange(1, n + 1), len(cells) - 1)
         return self.grid.cell_to_world(cells[idx])
 
-    def collides(self, cells: np.ndarray, tracks: np.ndarray) -> bool:
-        """Does following ``cells`` meet a predicted track (``tracks``: (H, K, 2) per step)?
+    def first_collision(self, cells: np.ndarray, tracks: np.ndarray) -> tuple[int, int] | None:
+        """First (step, window length) where following ``cells`` meets a predicted track, or None.
 
-        The window is the prediction horizon counted from the agent's first
-        move: a plan that holds still first is checked that much further, with
-        each counterpart assumed to stay at its last predicted position, so
-        waiting can never hide a conflict just past the horizon.
+        ``tracks`` is (H, K, 2) per step.  The window is the prediction horizon
+        counted from the agent's first move: a plan that holds still first is
+        checked that much further, with each counterpart assumed to stay at its
+        last predicted position, so waiting can never hide a conflict just past
+        the horizon.
         """
         cells = np.asarray(cells)
         if tracks.shape[1] == 0:
-            return False
+            return None
         same = np.all(cells == cells[0], axis=1)
         held = len(cells) - 1 if same.all() else int(np.argmin(same)) - 1
         n = self.horizon + held
         if len(tracks) < n:
             tracks = np.concatenate([tracks, np.repeat(tracks[-1:], n - len(tracks), axis=0)])
-        return first_predicted_collision(self.future_points(cells, n), tracks[:n], self.cfg.agent_radius_m,
-                                         self.radii) is not None
+        hit = first_predicted_collision(self.future_points(cells, n), tracks[:n], self.cfg.agent_radius_m, self.radii)
+        return None if hit is None else (hit[0], n)
+
+    def collides(self, cells: np.ndarray, tracks: np.ndarray) -> bool:
+        return self.first_collision(cells, tracks) is not None
 
     def tracks(self, current: list[np.ndarray], preds: list[Prediction]) -> np.ndarray:
         """Predicted positions of all counterparts at every step of the horizon, (H, K, 2)."""
@@ -236,8 +242,12 @@ class DynaPlanner:
         def consider(cost_path: float, held: int, path_cells: np.ndarray) -> float:
             nonlocal best
             cells = np.vstack([np.repeat(np.asarray(cell)[None], held, axis=0), path_cells])
-            hit = self.collides(cells, tracks)
-            cost = cost_path + self.wait_cost * held + (self.cfg.collision_penalty if hit else 0.0)
+            first = self.first_collision(cells, tracks)
+            hit = first is not None
+            # A colliding candidate pays the penalty, doubled for a collision right away and
+            # falling to 1x at the end of the window: when nothing is safe, delay the contact.
+            penalty = self.cfg.collision_penalty * (2.0 - first[0] / first[1]) if hit else 0.0
+            cost = cost_path + self.wait_cost * held + penalty
             if best is None or cost < best[0]:
                 best = (cost, held, cells, hit)
             return cost

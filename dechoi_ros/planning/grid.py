@@ -98,6 +98,20 @@ def _scene_meshes(scene: object) -> list[trimesh.Trimesh]:
     raise DechoiError(f"cannot project {type(scene).__name__} to a grid (need a trimesh Scene or Trimesh)")
 
 
+def _closed_parts(mesh: trimesh.Trimesh, max_faces: int = 200_000) -> list[trimesh.Trimesh]:
+    """The closed (watertight) pieces of a mesh, whose insides the parity test can fill.
+
+    A merged export (furniture and an open floor sheet in one mesh) is not
+    watertight as a whole, but its boxes still are; very large scans are
+    treated as open surfaces only.
+    """
+    if mesh.is_watertight:
+        return [mesh]
+    if len(mesh.faces) > max_faces:
+        return []
+    return list(mesh.split(only_watertight=True))
+
+
 def project_scene(
     scene: object,
     resolution: float = DEFAULT_RESOLUTION,
@@ -142,8 +156,8 @@ def project_scene(
         if len(f):
             tri = (v[f][:, :, :2] - origin) / resolution
             _raster.mark_triangles(np.ascontiguousarray(tri), occupied)
-        if mesh.is_watertight:
-            tri3 = verts[faces].copy()
+        for solid in _closed_parts(mesh):
+            tri3 = np.asarray(solid.triangles, dtype=float).copy()
             tri3[:, :, :2] = (tri3[:, :, :2] - origin) / resolution
             counts = np.zeros((height, width), dtype=np.int32)
             _raster.count_crossings_above(np.ascontiguousarray(tri3), z_mid, counts)

@@ -89,6 +89,9 @@ def make_scenario(seed: int, n_counterparts: int = 1, resolution: float = 0.05, 
             jitter = int(rng.integers(-10, 11))
             cp = Counterpart(cells=path.cells, points=path.points, radius_m=radius_m, delay=m - q + jitter,
                              name=f"counterpart_{k}")
+            # A negative delay starts it part-way along: never on top of the agent at t = 0.
+            if np.linalg.norm(cp.position(0) - grid.cell_to_world(start)) < 1.0:
+                continue
             counterparts.append(cp)
             break
         else:

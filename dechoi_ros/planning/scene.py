@@ -169,11 +169,33 @@ def procedural_scene(
     return IndoorScene(scene=scene, seed=seed, size_xy=(lx, ly), rooms=rooms, doors=doors, furniture=placed)
 
 
+def estimate_floor_z(meshes: list[trimesh.Trimesh], bin_m: float = 0.01) -> float:
+    """Height of the floor: the level holding the most upward-facing surface area.
+
+    The lowest vertex is not the floor when the floor is a slab or a scan has
+    stray points below it; the largest horizontal up-facing area is.
+    """
+    z, area = [], []
+    for m in meshes:
+        up = m.face_normals[:, 2] > 0.9
+        if up.any():
+            z.append(m.triangles_center[up, 2])
+            area.append(m.area_faces[up])
+    if not z:
+        return min(float(m.bounds[0, 2]) for m in meshes)
+    zc, ac = np.concatenate(z), np.concatenate(area)
+    bins = np.floor((zc - zc.min()) / bin_m).astype(np.int64)
+    best = int(np.argmax(np.bincount(bins, weights=ac)))
+    sel = bins == best
+    return float(np.average(zc[sel], weights=ac[sel]))
+
+
 def load_scene_mesh(path: str | Path, up_axis: str = "z", floor_to_zero: bool = True) -> trimesh.Scene:
     """Load a scene mesh (.ply/.glb/.obj...) into the z-up world frame.
 
     ``up_axis="y"`` rotates +y onto +z (x stays x), as Replica and most glTF
-    files are y-up.  With ``floor_to_zero`` the lowest point is moved to z = 0.
+    files are y-up.  With ``floor_to_zero`` the floor (:func:`estimate_floor_z`)
+    is moved to z = 0.
     """
     path = Path(path)
     if up_axis not in ("z", "y"):
@@ -195,7 +217,7 @@ def load_scene_mesh(path: str | Path, up_axis: str = "z", floor_to_zero: bool = 
         for m in meshes:
             m.apply_transform(turn)
     if floor_to_zero:
-        z0 = min(float(m.bounds[0, 2]) for m in meshes)
+        z0 = estimate_floor_z(meshes)
         for m in meshes:
             m.apply_translation([0.0, 0.0, -z0])
     for k, m in enumerate(meshes):

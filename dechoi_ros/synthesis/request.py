@@ -251,3 +251,22 @@ def _window_seconds() -> float:
 
 
 WINDOW_SECONDS = _window_seconds()
+
+
+def continue_request(item, goal: Any, frame: int = -1, **overrides: Any) -> SynthesisRequest:
+    """A request that starts where ``item`` (an Interaction) is at ``frame``: for chaining windows.
+
+    The human start is the full pose of that frame (pelvis position included, not re-grounded) and the
+    object starts at its pose there; instruction, object and sampler settings carry over unless overridden.
+    """
+    meta = dict(item.metadata.get("request", {}))
+    pelvis = np.asarray(item.joints[frame, 0], np.float64)
+    fields_ = {
+        "instruction": item.instruction, "object": meta.get("object", item.obj_name), "goal": goal,
+        "human": HumanState(root_position=pelvis, root_orientation=item.root_orient[frame],
+                            body_pose=np.asarray(item.pose_body[frame]).reshape(21, 3), betas=item.betas),
+        "object_pose": ObjectPose(position=item.obj_trans[frame], rotation=item.obj_rot[frame]),
+        "sampler": meta.get("sampler"), "steps": meta.get("steps"), "seed": meta.get("seed", 0),
+    }
+    fields_.update(overrides)
+    return SynthesisRequest(**fields_)

@@ -187,6 +187,24 @@ class Trainer:
         self.history = list(data["history"])
         torch.set_rng_state(data["rng"])
 
+    def warm_start(self, path: str | Path) -> None:
+        """Continue a run trained on other data: weights, EMA, optimizer, step count and history
+        from ``path``, but this data's normalisation and a fresh data order. The model card
+        records the earlier phase (``data.warm_start``)."""
+        data = load_checkpoint(path, expect=TRAIN_FORMAT)
+        if data["kind"] != self.cfg.kind:
+            raise ValueError(f"{path}: checkpoint of a {data['kind']}, training a {self.cfg.kind}")
+        keep = {k: v.clone() for k, v in self.model.state_dict().items() if k.startswith("feat_")}
+        self.model.load_state_dict({**data["model"], **keep})
+        ema_keep = {k: v.clone() for k, v in self.ema.state_dict().items() if ".feat_" in k or k.startswith("feat_")}
+        self.ema.load_state_dict({**data["ema"], **ema_keep})
+        self.opt.load_state_dict(data["optimizer"])
+        self.step, self.wall_s = int(data["step"]), float(data["wall_s"])
+        self.history = list(data["history"]) + [{"step": self.step, "wall_s": round(self.wall_s, 1),
+                                                 "note": "warm start: data changes here"}]
+        self.data_meta["warm_start"] = {"from": str(path), "steps": self.step,
+                                        "wall_s": round(self.wall_s, 1), "data": data.get("data", {})}
+
     # -------------------------------------------------------------- training
     def _log(self, record: dict[str, Any]) -> None:
         self.history.append(record)
@@ -205,11 +223,17 @@ class Trainer:
             return True
         return (self.out_dir / "STOP").exists()
 
-    def train(self, resume: bool = False, progress: bool = True) -> dict[str, Any]:
-        """Run until a stop condition; returns the final step, wall time and losses."""
+    def train(self, resume: bool = False, progress: bool = True, init_from: str | Path | None = None) -> dict[str, Any]:
+        """Run until a stop condition; returns the final step, wall time and losses.
+
+        ``resume`` continues ``out_dir/last.pt`` when it exists; otherwise ``init_from``
+        (a ``last.pt`` of a run on other data) warm-starts this one.
+        """
         last = self.out_dir / "last.pt"
         if resume and last.is_file():
             self.load(last)
+        elif init_from is not None:
+            self.warm_start(init_from)
         if self.rank == 0 and threading_main():
             signal.signal(signal.SIGTERM, self._on_signal)
         self.model.train()

@@ -83,6 +83,8 @@ def build_timeline(spec: SequenceSpec, body: SubjectBody, mesh, rng: np.random.G
     SCRIPTS[spec.family](scene, tl)
     if tl.length < MIN_FRAMES:
         tl.stand(MIN_FRAMES - tl.length, "end")
+    if tl.length > MAX_FRAMES:
+        raise ValueError(f"timeline of {tl.length} frames exceeds {MAX_FRAMES}")
     return tl
 
 

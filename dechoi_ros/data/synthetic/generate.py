@@ -118,13 +118,14 @@ def generate_records(specs: list[SequenceSpec], workers: int = 1, progress: bool
 
 
 def synthesize_dataset(out_dir: str | Path, n: int, seed: int, workers: int = 1, style: str = "train",
-                       progress: bool = True, families: tuple[str, ...] | None = None) -> dict:
+                       progress: bool = True, families: tuple[str, ...] | None = None,
+                       subjects: tuple[int, ...] | None = None) -> dict:
     """Generate ``n`` checked sequences into ``out_dir`` in the FullBodyManipulation layout; returns the report."""
     from dechoi_ros.data.fbm_loader import write_dataset
 
     out_dir = Path(out_dir)
     t0 = time.time()
-    specs = sample_specs(n, seed, style, families=families)
+    specs = sample_specs(n, seed, style, subjects=subjects, families=families)
     results = generate_records(specs, workers, progress)
     records = [r["record"] for r in results if r["record"] is not None]
     dropped = [specs[r["index"]].seq_name for r in results if r["record"] is None]

@@ -2,10 +2,11 @@
 
 For a split: train on its ``train/`` folder, keep the epoch with the lowest
 best-of-20 ADE on ``val/``, evaluate that epoch on ``test/``.  A batch is a
-disjoint union of windows (one graph, block-diagonal), which is the same
-computation as accumulating the gradients of the windows one at a time but
-far faster on a CPU.  A checkpoint is written every epoch and training
-resumes from it.
+disjoint union of windows (one block-diagonal graph): it stands for the
+reference's gradient accumulation over 128 graphs, far faster on a CPU; it
+differs in that BatchNorm sees the whole batch and the loss is averaged over
+agents rather than over graphs.  A checkpoint is written every epoch and
+training resumes from it.
 """
 from __future__ import annotations
 
@@ -39,7 +40,7 @@ class TrainConfig:
     num_samples: int = 20
     seed: int = 0
     min_peds_train: int = 1
-    extra: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)  # free-form notes recorded with the run
 
 
 @dataclass
@@ -139,6 +140,9 @@ def train_split(cfg: TrainConfig, out_dir: Path, root: Path | None = None,
                 progress: bool = True) -> dict:
     """Train one leave-one-out split, resuming from ``out_dir/<split>_ckpt.pt``.
 
+    A checkpoint of the same configuration (the epoch budget aside) is resumed;
+    with ``cfg.epochs`` equal to the epochs already done it only re-evaluates.
+
     Writes ``<split>.pt`` (best-val state_dict), ``<split>_ckpt.pt`` and
     ``<split>.json`` (config, history, val/test metrics, wall time).
     """
@@ -156,7 +160,11 @@ def train_split(cfg: TrainConfig, out_dir: Path, root: Path | None = None,
     state = {"epoch": 0, "best_ade": float("inf"), "best_epoch": -1, "history": [], "wall_s": 0.0}
     if ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
-        if ck["config"] == asdict(cfg):
+        # Same run if everything but the epoch budget matches: a run can be extended, or
+        # stopped early and finalised with ``epochs`` = the epochs done.
+        same = {k: v for k, v in ck["config"].items() if k != "epochs"} == \
+            {k: v for k, v in asdict(cfg).items() if k != "epochs"}
+        if same and ck["state"]["epoch"] <= cfg.epochs:
             model.load_state_dict(ck["model"])
             opt.load_state_dict(ck["opt"])
             sched.load_state_dict(ck["sched"])
@@ -177,9 +185,11 @@ def train_split(cfg: TrainConfig, out_dir: Path, root: Path | None = None,
             torch.save(model.state_dict(), out_dir / f"{cfg.split}.pt")
         state["epoch"] = epoch + 1
         state["wall_s"] += time.time() - t0
+        tmp = ckpt_path.with_suffix(".tmp")  # write then rename: a kill never leaves half a checkpoint
         torch.save({"config": asdict(cfg), "model": model.state_dict(), "opt": opt.state_dict(),
                     "sched": sched.state_dict(), "rng": rng.bit_generator.state,
-                    "torch_rng": torch.get_rng_state(), "state": state}, ckpt_path)
+                    "torch_rng": torch.get_rng_state(), "state": state}, tmp)
+        tmp.replace(ckpt_path)
         bar.set_postfix(nll=f"{loss:.3f}", val_ade=f"{val['ade']:.3f}", best=state["best_epoch"])
     model.load_state_dict(torch.load(out_dir / f"{cfg.split}.pt", weights_only=True))
     result = {"config": asdict(cfg), "best_epoch": state["best_epoch"], "wall_s": state["wall_s"],

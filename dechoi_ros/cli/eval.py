@@ -1,0 +1,99 @@
+"""``dechoi eval``: train the motion-text evaluator, check it, and build the results tables."""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+from dechoi_ros.settings import REPO_DIR
+
+CONFIG_DIR = REPO_DIR / "config"
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "eval", help="evaluator training and the paper's results tables",
+        description="Train the motion-text evaluator (R_prec / FID / DIV), print its sanity figures, and compute "
+                    "Table 1 (synthetic test subjects) or Table 2 (unseen object styles) into docs/results/.")
+    verbs = parser.add_subparsers(dest="eval_verb", metavar="ACTION")
+
+    train = verbs.add_parser("train-evaluator", help="train the evaluator contrastively on the training subjects")
+    train.add_argument("--data", required=True, help="dataset folder (FullBodyManipulation layout)")
+    train.add_argument("--config", default=str(CONFIG_DIR / "eval_evaluator.yaml"), help="YAML options")
+    train.add_argument("--out", help="weights file (default: the shipped dechoi_ros/assets/evaluator/evaluator.pt)")
+    train.add_argument("--max-steps", type=int, dest="max_steps")
+    train.add_argument("--max-minutes", type=float, dest="max_minutes")
+    train.add_argument("--seed", type=int)
+    train.set_defaults(func=_train)
+
+    sanity = verbs.add_parser("sanity", help="sanity figures of an evaluator on ground-truth windows")
+    sanity.add_argument("--data", help="dataset folder (uses its test split, first windows)")
+    sanity.add_argument("--fixture", help="evaluator fixture .npz instead of a dataset")
+    sanity.add_argument("--evaluator", help="weights (default: shipped)")
+    sanity.set_defaults(func=_sanity)
+
+    for name, desc in (("table1", "Table 1 on the synthetic test subjects"),
+                       ("table2", "Table 2 on the unseen object styles")):
+        tab = verbs.add_parser(name, help=desc)
+        tab.add_argument("--data", help="dataset folder (default: the config's data_dir)")
+        tab.add_argument("--config", default=str(CONFIG_DIR / f"eval_{name}.yaml"), help="YAML options")
+        tab.add_argument("--checkpoints", help="folder with tg.pt and ag.pt")
+        tab.add_argument("--tg", help="TG weights file (e.g. runs/tg/ema.pt)")
+        tab.add_argument("--ag", help="AG weights file")
+        tab.add_argument("--chois", help="CHOIS-style weights file")
+        tab.add_argument("--methods", help="comma-separated rows: gt,chois,linear,dechoi,oracle")
+        tab.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"))
+        tab.add_argument("--steps", type=int)
+        tab.add_argument("--seeds", help="comma-separated seeds")
+        tab.add_argument("--limit", type=int, help="first N windows only")
+        tab.add_argument("--out-dir", dest="out_dir", help="where the Markdown/CSV/plots go")
+        tab.set_defaults(func=_table, table=name)
+    parser.set_defaults(func=lambda args: parser.print_help() or 1)
+
+
+def _command() -> str:
+    return "dechoi " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def _train(args: argparse.Namespace) -> int:
+    from dechoi_ros.evaluation.model_card import write_model_card
+    from dechoi_ros.evaluation.train_evaluator import EvaluatorTrainConfig, train_evaluator
+
+    cfg = EvaluatorTrainConfig.from_yaml(args.config, data_dir=args.data, out=args.out, max_steps=args.max_steps,
+                                         max_minutes=args.max_minutes, seed=args.seed)
+    summary = train_evaluator(cfg, command=_command())
+    card = write_model_card(cfg, summary)
+    print(f"wrote {cfg.out} and {card}")
+    return 0
+
+
+def _sanity(args: argparse.Namespace) -> int:
+    from dechoi_ros.errors import DechoiError
+    from dechoi_ros.evaluation.sanity import evaluator_sanity
+    from dechoi_ros.evaluation.windows import EvaluatorWindows
+    from dechoi_ros.models.evaluator import load_evaluator
+
+    if bool(args.data) == bool(args.fixture):
+        raise DechoiError("sanity: pass exactly one of --data DIR or --fixture FILE")
+    windows = (EvaluatorWindows.from_data_dir(args.data, "test", "first") if args.data
+               else EvaluatorWindows.load_fixture(args.fixture))
+    model, _ = load_evaluator(args.evaluator)
+    print(json.dumps(evaluator_sanity(model, windows), indent=1))
+    return 0
+
+
+def _table(args: argparse.Namespace) -> int:
+    from dechoi_ros.evaluation.runner import TableConfig, run_table
+
+    split = lambda s, f=str: None if s is None else [f(x) for x in s.split(",") if x]  # noqa: E731
+    cfg = TableConfig.from_yaml(Path(args.config) if args.config else None, data_dir=args.data,
+                                checkpoints=args.checkpoints, tg=args.tg, ag=args.ag, chois=args.chois,
+                                methods=split(args.methods), sampler=args.sampler, steps=args.steps,
+                                seeds=split(args.seeds, int), limit=args.limit, out_dir=args.out_dir)
+    result = run_table(cfg)
+    print(Path(result.paths["markdown"]).read_text())
+    for kind, path in result.paths.items():
+        print(f"wrote {kind}: {path}")
+    return 0

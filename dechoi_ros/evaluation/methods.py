@@ -1,0 +1,129 @@
+"""The rows of the results tables and how each one's motions are produced.
+
+* ``gt``: the ground-truth windows (the reference row).
+* ``chois``: a CHOIS-style single network that denoises all 216 features from the
+  start frame and the goal only (no waypoints, text as a token).
+* ``linear``: DecHOI's action generator on straight-line paths (Lin-OMOMO-like):
+  the object centroid goes straight from its start to the goal, the root keeps its
+  height and moves by the same horizontal displacement as the object.
+* ``dechoi``: trajectory generator then action generator.
+* ``oracle``: the action generator on the ground-truth object and root paths.
+
+All generation is batched; inputs are the normalised start frame and goal of each
+window, exactly what the synthesis API gives the generators.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+
+from dechoi_ros.data.layout import OBJ_POS, ROOT_POS
+from dechoi_ros.diffusion.masks import TRAJ_CHANNELS, start_goal_mask
+from dechoi_ros.errors import DechoiError
+
+METHODS: dict[str, str] = {
+    "gt": "GT (reference)",
+    "chois": "CHOIS-style (single network)",
+    "linear": "Linear trajectories (Lin-OMOMO-like)",
+    "dechoi": "DecHOI",
+    "oracle": "DecHOI oracle (GT trajectories)",
+}
+
+
+@dataclass
+class Generators:
+    """What the rows need: the DecHOI pipeline (TG + AG) and the optional CHOIS-style generator."""
+
+    pipe: object | None = None    # DecHOIPipeline
+    chois: object | None = None   # a Generator over all 216 channels conditioned on start + goal
+    text_encoder: object | None = None
+
+    def missing_reason(self, method: str) -> str | None:
+        """Why ``method`` cannot run, or None."""
+        if method == "gt":
+            return None
+        if method == "chois":
+            return None if self.chois is not None else "no CHOIS-style checkpoint (the trainer has no start/goal-only " \
+                                                        "full-feature mode yet)"
+        return None if self.pipe is not None else "no DecHOI checkpoints (tg.pt / ag.pt) found"
+
+    def encoder(self):
+        enc = self.text_encoder or getattr(self.pipe, "text_encoder", None)
+        if enc is None:
+            from dechoi_ros.text import get_text_encoder
+
+            enc = get_text_encoder("minilm")
+        return enc
+
+
+def linear_paths_metric(features_metric: np.ndarray) -> np.ndarray:
+    """(N, T, 6) straight-line object-centroid and root paths in metres from each window's start and goal."""
+    f = np.asarray(features_metric, np.float64)
+    t = np.linspace(0.0, 1.0, f.shape[1])[None, :, None]
+    obj0, goal = f[:, 0, OBJ_POS], f[:, -1, OBJ_POS]
+    root0 = f[:, 0, ROOT_POS]
+    root_end = root0.copy()
+    root_end[:, :2] += goal[:, :2] - obj0[:, :2]
+    obj = obj0[:, None] + t * (goal - obj0)[:, None]
+    root = root0[:, None] + t * (root_end - root0)[:, None]
+    return np.concatenate([obj, root], axis=-1)
+
+
+def _normalize(gen, features_metric: torch.Tensor) -> torch.Tensor:
+    return gen.normalize(features_metric)
+
+
+def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np.ndarray, texts: list[str],
+             sampler: str, steps: int | None, seed: int, batch_size: int = 32,
+             progress: Callable[[int], None] | None = None) -> np.ndarray:
+    """Features (N, T, 216) in metres produced by ``method`` for the given ground-truth windows."""
+    reason = gens.missing_reason(method)
+    if reason:
+        raise DechoiError(f"method {method}: {reason}")
+    if method not in METHODS:
+        raise DechoiError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    gt = np.asarray(features_metric, np.float32)
+    if method == "gt":
+        return gt.copy()
+    from dechoi_ros.diffusion.schedule import make_sampler
+
+    encoder = gens.encoder()
+    out = np.empty_like(gt)
+    for s in range(0, len(gt), batch_size):
+        sl = slice(s, s + batch_size)
+        metric = torch.as_tensor(gt[sl])
+        batch_bps = torch.as_tensor(np.asarray(bps[sl], np.float32))
+        text = encoder.encode(list(texts[sl]))
+        # one seed per batch position so results do not depend on the batch size
+        batch_seed = int(seed) * 1_000_003 + s
+        if method == "chois":
+            gen = gens.chois
+            norm = _normalize(gen, metric)
+            cond = torch.zeros_like(norm)
+            cond[:, 0] = norm[:, 0]
+            cond[:, -1, OBJ_POS] = norm[:, -1, OBJ_POS]
+            g = torch.Generator().manual_seed(batch_seed)
+            with torch.no_grad():
+                x = gen.sample(cond, batch_bps, text, make_sampler(sampler, steps), g,
+                               mask=start_goal_mask(norm.shape[1]))
+            feats = gen.denormalize(x)
+        else:
+            pipe = gens.pipe
+            norm = pipe.normalize(metric)
+            paths = None
+            if method == "oracle":
+                paths = norm[..., list(TRAJ_CHANNELS)]
+            elif method == "linear":
+                lin = metric.clone()
+                lin[..., list(TRAJ_CHANNELS)] = torch.as_tensor(linear_paths_metric(gt[sl]), dtype=lin.dtype)
+                paths = pipe.normalize(lin)[..., list(TRAJ_CHANNELS)]
+            res = pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], batch_bps, list(texts[sl]), sampler=sampler,
+                                steps=steps, seed=batch_seed, trajectories=paths, text_features=text)
+            feats = res["features_metric"]
+        out[sl] = feats.detach().cpu().numpy()
+        if progress is not None:
+            progress(len(metric))
+    return out

@@ -1,0 +1,113 @@
+"""The table runner on a tiny random pipeline and 4 fixture windows: every column finite, the GT row exact,
+missing models reported as missing, files written; plus the pieces it relies on."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from dechoi_ros.data.layout import OBJ_POS, ROOT_POS
+from dechoi_ros.evaluation.methods import METHODS, Generators, generate, linear_paths_metric
+from dechoi_ros.evaluation.runner import TableConfig, run_table
+from dechoi_ros.evaluation.testset import TestWindows
+from dechoi_ros.metrics.table import COLUMNS
+
+DATA = Path(__file__).parent / "data"
+TINY = dict(width=32, layers=1, heads=2, text_dim=384, dropout=0.0, obj_dim=16)
+
+
+@pytest.fixture(scope="module")
+def windows():
+    return TestWindows.load_fixture(DATA / "eval_test_windows.npz")
+
+
+@pytest.fixture(scope="module")
+def gens(windows):
+    from dechoi_ros.models.generators import make_generator
+    from dechoi_ros.models.pipeline import DecHOIPipeline
+    from dechoi_ros.text import get_text_encoder
+
+    torch.manual_seed(0)
+    flat = torch.as_tensor(windows.features).reshape(-1, 216)
+    lo, hi = flat.min(0).values - 0.5, flat.max(0).values + 0.5
+    tg, ag, chois = (make_generator(k, **TINY) for k in ("tg", "ag", "ag"))
+    for g in (tg, ag, chois):
+        g.set_normalization(lo, hi)
+    enc = get_text_encoder("minilm")
+    return Generators(DecHOIPipeline(tg, ag, enc), chois, enc)
+
+
+@pytest.fixture(scope="module")
+def evaluator():
+    from dechoi_ros.models.evaluator import EvaluatorConfig, MotionTextEvaluator
+
+    torch.manual_seed(0)
+    return MotionTextEvaluator(EvaluatorConfig(embed_dim=8, hidden=16)).eval()
+
+
+@pytest.fixture(scope="module")
+def result(windows, gens, evaluator, tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    cfg = TableConfig(name="tiny", title="tiny", steps=2, out_dir=str(out))
+    return run_table(cfg, windows=windows, gens=gens, evaluator=evaluator, progress=False)
+
+
+def test_every_row_and_column_is_finite(result):
+    assert [r.method for r in result.rows] == list(METHODS.values())
+    for row in result.rows:
+        assert row.num_sequences == 4
+        for col, value in zip(COLUMNS, row.display_values()):
+            assert math.isfinite(value), f"{row.method}: {col.header} is {value}"
+
+
+def test_ground_truth_row_is_exact(result):
+    gt = result.rows[0]
+    assert gt.T_s == 0 and gt.T_e == 0 and gt.MPJPE == 0 and gt.T_root == 0 and gt.T_obj == 0
+    assert gt.F1 == 1 and gt.C_prec == 1 and gt.C_rec == 1
+    assert gt.FID == pytest.approx(0, abs=1e-9)
+
+
+def test_generated_rows_honour_start_and_goal_and_differ_from_gt(result):
+    for row in result.rows[1:]:
+        assert row.T_s < 0.02 and row.T_e < 0.02  # start frame and goal are inpainted
+        assert row.MPJPE > 0.01  # an untrained network does not reproduce the ground truth
+
+
+def test_files_are_written(result):
+    md = Path(result.paths["markdown"]).read_text()
+    assert "| GT (reference) | 4 |" in md and "Sampler: dpm, 2 steps" in md and "Wall time" in md
+    csv = Path(result.paths["csv"]).read_text().splitlines()
+    assert csv[0].startswith("method,num_sequences,T_s_cm") and len(csv) == 1 + len(METHODS)
+    assert Path(result.paths["plot"]).stat().st_size > 10_000
+
+
+def test_missing_models_are_reported_not_invented(windows, evaluator, tmp_path):
+    cfg = TableConfig(name="gt_only", out_dir=str(tmp_path), methods=["gt", "chois", "dechoi"])
+    res = run_table(cfg, windows=windows.subset([0, 1]), gens=Generators(), evaluator=evaluator, progress=False)
+    assert [r.num_sequences for r in res.rows] == [2, 0, 0]
+    assert all(math.isnan(v) for v in res.rows[1].display_values())
+    assert any("CHOIS-style" in n and "not measured" in n for n in res.notes)
+
+
+def test_linear_paths_go_straight_from_start_to_goal(windows):
+    paths = linear_paths_metric(windows.features)
+    f = windows.features
+    assert np.allclose(paths[:, 0, :3], f[:, 0, OBJ_POS]) and np.allclose(paths[:, -1, :3], f[:, -1, OBJ_POS])
+    assert np.allclose(paths[:, 0, 3:], f[:, 0, ROOT_POS])
+    assert np.allclose(paths[:, :, 5], f[:, :1, ROOT_POS][:, :, 2])  # root height kept
+    second = np.diff(paths, n=2, axis=1)
+    assert np.abs(second).max() < 1e-9  # straight lines at constant speed
+
+
+def test_oracle_follows_the_ground_truth_paths(windows, gens):
+    out = generate("oracle", gens, windows.features, windows.bps, windows.text, "ddim", 2, seed=0)
+    assert np.allclose(out[:, 1:, ROOT_POS], windows.features[:, 1:, ROOT_POS], atol=1e-4)
+    assert np.allclose(out[..., OBJ_POS], windows.features[..., OBJ_POS], atol=1e-4)
+
+
+def test_fixture_round_trip_is_exact_to_the_quantisation_step(windows, tmp_path):
+    path = windows.save_fixture(tmp_path / "w.npz")
+    again = TestWindows.load_fixture(path)
+    assert np.abs(again.features - windows.features).max() < 1e-4
+    assert again.obj_mesh == windows.obj_mesh and again.text == windows.text
