@@ -98,12 +98,17 @@ def test_model_properties_and_vertex_sets(bm):
 
 def test_load_is_cached_and_env_var_is_used(monkeypatch, tmp_path, bm):
     assert BodyModel.load() is bm
+    # A file like a real SMPL-X one: no vertex-set keys, so the sets come from the skinning weights.
     copy = tmp_path / "SMPLX_NEUTRAL.npz"
-    copy.write_bytes(mannequin_path().read_bytes())
+    with np.load(mannequin_path()) as d:
+        np.savez_compressed(copy, **{k: d[k] for k in d.files if not k.startswith("vertex_set_")})
     monkeypatch.setenv(SMPLX_MODEL_ENV, str(copy))
     from_env = BodyModel.load()
-    assert from_env.path == copy and from_env is not bm
+    assert from_env.path == copy and from_env is not bm and not from_env.is_mannequin
     assert BodyModel.load(tmp_path) is from_env  # a folder: SMPLX_<GENDER>.npz inside
+    for name, idx in bm.vertex_sets.items():
+        np.testing.assert_array_equal(from_env.vertex_sets[name], idx)
+    BodyModel._cache = {k: v for k, v in BodyModel._cache.items() if v is not from_env}  # free its memory
 
 
 def _one_line(err: BodyModelError, path) -> None:
@@ -168,3 +173,15 @@ def test_mannequin_is_gender_neutral(bm):
     assert BodyModel.load(gender="female") is bm
     with pytest.raises(BodyModelError, match="gender"):
         BodyModel.load(gender="robot")
+
+
+def test_cli_body_info_and_bad_model(capsys, tmp_path):
+    from dechoi_ros.cli import main
+
+    assert main(["body", "info"]) == 0
+    out = capsys.readouterr().out
+    assert "mannequin" in out and "left_hand" in out and "height at betas 0: 1.7" in out
+    missing = tmp_path / "none.npz"
+    assert main(["body", "info", "--model", str(missing)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and str(missing) in err

@@ -113,3 +113,17 @@ def test_a_continued_request_starts_where_the_last_one_ended(pipeline, result):
     assert np.allclose(nxt.joints[0, 0], result.joints[-1, 0], atol=1e-4)
     assert np.allclose(nxt.object_centroids()[0], result.object_centroids()[-1], atol=1e-4)
     assert np.allclose(nxt.object_centroids()[-1, :2], [2.0, 1.0], atol=1e-4)
+
+
+def test_a_long_sequence_chains_windows_through_sub_goals(pipeline):
+    from dechoi_ros.synthesis.chain import synthesize_sequence
+
+    req = request(steps=1)
+    # overlap 0: the second window starts at the first one's last frame, which the goal condition pins
+    seq = synthesize_sequence(req, goals=[[1.8, 0.4], [2.6, 1.2]], overlap=0, pipeline=pipeline)
+    assert seq.num_frames == 120 + 120 - 1
+    assert np.allclose(seq.joints[0, 0, :2], [0.1, -0.2], atol=1e-4)
+    centroids = seq.object_centroids()
+    assert np.allclose(centroids[-1, :2], [2.6, 1.2], atol=1e-4)
+    assert np.allclose(centroids[119, :2], [1.8, 0.4], atol=1e-4)  # the first sub-goal at the joint
+    assert np.isfinite(seq.pose_body).all()

@@ -68,3 +68,24 @@ def test_hand_contact_follows_hand_distance():
     item.joints[6:, 22] += [0.0, 0.0, 1.0]            # released after frame 5
     contact = item.hand_contact()
     assert contact[:6].all() and not contact[6:].any()
+
+
+@pytest.mark.parametrize("overlap", [0, 3])
+def test_concatenate_cross_fades_the_shared_frames(overlap):
+    from scipy.spatial.transform import Rotation
+
+    from dechoi_ros.synthesis.chain import concatenate
+
+    a, b = fake_interaction(frames=12, seed=1), fake_interaction(frames=10, seed=2)
+    k = overlap + 1
+    # b starts at a's frame 12 - k, as a continued request does
+    for key in ("joints", "trans", "obj_trans", "root_orient", "pose_body", "obj_rot"):
+        getattr(b, key)[0] = getattr(a, key)[12 - k]
+    joined = concatenate([a, b], overlap)
+    assert joined.num_frames == 12 + 10 - k
+    assert np.allclose(joined.joints[: 12 - k + 1], a.joints[: 12 - k + 1])  # up to the shared frame: a
+    assert np.allclose(joined.joints[12:], b.joints[k:])                        # after the overlap: b
+    assert np.allclose(joined.joints[11], b.joints[k - 1])                      # blend ends on b
+    mid = Rotation.from_matrix(joined.obj_rot)
+    assert np.all(np.isfinite(mid.as_rotvec())) and np.allclose(np.linalg.det(joined.obj_rot), 1.0)
+    assert joined.metadata["overlap"] == overlap and len(joined.metadata["windows"]) == 2

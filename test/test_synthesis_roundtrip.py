@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from dechoi_ros.data.features import record_motion, window_sample
@@ -18,11 +19,11 @@ def random_record(frames: int = 120, seed: int = 0) -> dict:
     rest_offsets, trans2joint = skeleton(betas)
     s = np.linspace(0, 1, frames)[:, None]
     facing = Rotation.from_rotvec(facing_orientation(rng.uniform(-180, 180)))
-    turn = Rotation.from_euler("z", 1.2 * s[:, 0])
+    turn = Rotation.from_euler("z", 1.2 * s)
     root = turn * facing
     pose = (rng.normal(size=(1, 63)) * 0.3) * np.sin(3 * s)
     trans = np.array([0.5, -0.3, 0.9]) + s * [1.0, 0.6, -0.1]
-    obj_rot = Rotation.from_euler("z", 0.3 + 0.8 * s[:, 0]).as_matrix()
+    obj_rot = Rotation.from_euler("z", 0.3 + 0.8 * s).as_matrix()
     obj_trans = (np.array([1.5, 0.2, 0.0]) + s * [0.7, 0.4, 0.3])[..., None]
     return {"seq_name": "sub1_largebox_000", "betas": betas[None], "gender": "neutral", "trans": trans,
             "root_orient": root.as_rotvec(), "pose_body": pose, "rest_offsets": rest_offsets,
@@ -30,8 +31,9 @@ def random_record(frames: int = 120, seed: int = 0) -> dict:
             "obj_name": "largebox", "text": "Move the box."}
 
 
-def test_window_features_map_back_to_the_world_motion():
-    record = random_record()
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_window_features_map_back_to_the_world_motion(seed):
+    record = random_record(seed=seed)
     mesh = make_object("largebox")
     win = window_sample(record, mesh, 0)
     world = record_motion(record, mesh.vertices)

@@ -94,3 +94,15 @@ def test_warm_start_keeps_weights_and_steps_but_takes_the_new_data_statistics(tm
     assert torch.equal(tr.model.feat_lo, lo_b) and torch.equal(tr.ema.module.feat_hi, hi_b)
     tr.train(progress=False)
     assert tr.step == 5 and tr.ema_weights()["meta"]["data"]["warm_start"]["steps"] == 3
+
+
+def test_export_ships_ema_weights_with_a_model_card(tmp_path):
+    from dechoi_ros.training.export import export_run
+
+    _trainer(_cfg(tmp_path)).train(progress=False)
+    pt, md = export_run(tmp_path / "run", tmp_path / "ship", "dechoi train tg --config X")
+    gen, meta = load_generator(pt)
+    assert meta["step"] == 6 and gen.kind == "tg"
+    card = md.read_text()
+    for needle in ("steps: 6", "seed: 0", "dechoi train tg --config X", "val_loss", '"source": "fixture"'):
+        assert needle in card, needle

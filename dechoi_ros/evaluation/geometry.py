@@ -81,14 +81,16 @@ def sequence_arrays(features_metric: np.ndarray, meta: dict, geometry: ObjectGeo
     from dechoi_ros.data.features import features_to_motion
 
     mot = features_to_motion(features_metric, trans2joint=meta["trans2joint"], obj_rot0=meta["obj_rot0"])
-    body = body_model.forward(meta["betas"], mot["root_orient"], mot["pose_body"], mot["trans"],
-                              return_vertices=with_vertices)
+    params = (meta["betas"], mot["root_orient"], mot["pose_body"], mot["trans"])
+    # joints always by the exact FK path, so two identical motions give identical joints whichever way
+    # their vertices were computed
+    joints = body_model.forward(*params, return_vertices=False).joints
     rot, centroid = mot["obj_rot"], mot["obj_centroid"]
     scale = float(meta["obj_scale"])
     trans = centroid - scale * rot @ geometry.vertex_mean
     obj_points = scale * np.einsum("tij,nj->tni", rot, geometry.points) + trans[:, None]
-    out = {"joints": np.asarray(body.joints, np.float64), "obj_vertices": obj_points, "obj_rot": rot,
+    out = {"joints": np.asarray(joints, np.float64), "obj_vertices": obj_points, "obj_rot": rot,
            "obj_trans": trans, "obj_centroid": centroid, "obj_scale": np.full(len(rot), scale)}
     if with_vertices:
-        out["vertices"] = body.vertices
+        out["vertices"] = body_model.forward(*params, return_vertices=True).vertices
     return out

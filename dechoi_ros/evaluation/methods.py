@@ -72,10 +72,6 @@ def linear_paths_metric(features_metric: np.ndarray) -> np.ndarray:
     return np.concatenate([obj, root], axis=-1)
 
 
-def _normalize(gen, features_metric: torch.Tensor) -> torch.Tensor:
-    return gen.normalize(features_metric)
-
-
 def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np.ndarray, texts: list[str],
              sampler: str, steps: int | None, seed: int, batch_size: int = 32,
              progress: Callable[[int], None] | None = None) -> np.ndarray:
@@ -87,6 +83,8 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
         raise DechoiError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     gt = np.asarray(features_metric, np.float32)
     if method == "gt":
+        if progress is not None:
+            progress(len(gt))
         return gt.copy()
     from dechoi_ros.diffusion.schedule import make_sampler
 
@@ -101,7 +99,7 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
         batch_seed = int(seed) * 1_000_003 + s
         if method == "chois":
             gen = gens.chois
-            norm = _normalize(gen, metric)
+            norm = gen.normalize(metric)
             cond = torch.zeros_like(norm)
             cond[:, 0] = norm[:, 0]
             cond[:, -1, OBJ_POS] = norm[:, -1, OBJ_POS]

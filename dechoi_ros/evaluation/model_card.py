@@ -20,7 +20,10 @@ def write_model_card(cfg: EvaluatorTrainConfig, summary: dict[str, Any], sanity:
 
     model, meta = load_evaluator(cfg.out)
     if sanity is None:
-        sanity = evaluator_sanity(model, EvaluatorWindows.from_data_dir(cfg.data_dir, "test", "first"))
+        from dechoi_ros.evaluation.train_evaluator import data_dirs
+
+        test = EvaluatorWindows.concat([EvaluatorWindows.from_data_dir(d, "test", "first") for d in data_dirs(cfg)])
+        sanity = evaluator_sanity(model, test)
     params = sum(p.numel() for p in model.parameters())
     hist = summary.get("history", [])
     table = ["| step | loss (running) | val R_prec | temperature | minutes |", "|---:|---:|---:|---:|---:|"]

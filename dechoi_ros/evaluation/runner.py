@@ -192,7 +192,7 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
             t_gen += t1 - t0
             seq_metrics += res
             r_prec.append(mean_r_precision(text_emb, emb))
-            fids.append(fid(gt_emb, emb))
+            fids.append(max(0.0, fid(gt_emb, emb)))  # >= 0 by definition; clip round-off of fid(x, x)
             divs.append(diversity(emb))
         per_seq[method] = seq_metrics
         timings[method] = {"generate_s": round(t_gen, 1), "metrics_s": round(t_eval, 1), "seeds": len(seeds)}

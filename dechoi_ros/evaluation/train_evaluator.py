@@ -34,7 +34,7 @@ from dechoi_ros.models.evaluator import EVALUATOR_PATH, EvaluatorConfig, MotionT
 class EvaluatorTrainConfig:
     """Options of ``dechoi eval train-evaluator`` (YAML: config/eval_evaluator.yaml)."""
 
-    data_dir: str = ""
+    data_dir: str | list[str] = ""   # one folder, a comma-separated list or a list (training splits are pooled)
     out: str = str(EVALUATOR_PATH)
     model: dict[str, Any] = field(default_factory=dict)
     lr: float = 1e-3
@@ -69,6 +69,12 @@ class EvaluatorTrainConfig:
         return cls(**data)
 
 
+def data_dirs(cfg: "EvaluatorTrainConfig") -> list[str]:
+    """The dataset folders of a config: ``data_dir`` is one path, a comma-separated list or a list."""
+    raw = cfg.data_dir if isinstance(cfg.data_dir, (list, tuple)) else str(cfg.data_dir).split(",")
+    return [str(d).strip() for d in raw if str(d).strip()]
+
+
 def _lr_at(step: int, cfg: EvaluatorTrainConfig) -> float:
     """Linear warm-up over 100 steps, then cosine decay to 5 % at ``max_steps``."""
     warm = min(1.0, (step + 1) / 100)
@@ -100,7 +106,7 @@ def train_evaluator(cfg: EvaluatorTrainConfig, command: str = "", progress: bool
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     started = time.time()
-    windows = EvaluatorWindows.from_data_dir(cfg.data_dir, "train", "stride")
+    windows = EvaluatorWindows.concat([EvaluatorWindows.from_data_dir(d, "train", "stride") for d in data_dirs(cfg)])
     is_val = np.isin(windows.subjects, cfg.val_subjects)
     train, val = windows.subset(~is_val), windows.subset(is_val)
     if len(train) < cfg.batch_size:
@@ -126,7 +132,7 @@ def train_evaluator(cfg: EvaluatorTrainConfig, command: str = "", progress: bool
     best = {"val_r_precision": -1.0, "step": -1}
     history: list[dict[str, Any]] = []
     ema_loss = None
-    meta_base = {"train_config": asdict(cfg), "command": command, "data_dir": str(cfg.data_dir),
+    meta_base = {"train_config": asdict(cfg), "command": command, "data_dir": ", ".join(data_dirs(cfg)),
                  "train_windows": int(len(train_rows)), "val_windows": int(len(val_rows)),
                  "distinct_texts": len(bank.texts), "groups": int(groups.max()) + 1,
                  "torch": str(torch.__version__), "python": platform.python_version()}

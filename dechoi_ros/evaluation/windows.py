@@ -67,6 +67,14 @@ class EvaluatorWindows:
         cache = load_window_cache(data_dir, split, mode)
         return cls.from_features(cache["features"], cache["text"], cache["seq_name"])
 
+    @classmethod
+    def concat(cls, parts: list["EvaluatorWindows"]) -> "EvaluatorWindows":
+        """One set from several (e.g. several generated datasets)."""
+        if not parts:
+            raise DataFileError("evaluator windows: nothing to concatenate")
+        return cls(np.concatenate([p.joints for p in parts]), [t for p in parts for t in p.texts],
+                   [s for p in parts for s in p.seq_names])
+
     # ------------------------------------------------------------------ fixture file
     def save_fixture(self, path: str | Path) -> Path:
         """Write the compact int16 delta-coded fixture (``np.savez_compressed``)."""

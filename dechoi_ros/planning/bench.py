@@ -116,9 +116,9 @@ def compare_astar_backends(sc: Scenario, result: EpisodeResult, repeats: int = 5
         fn()
         ts = []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0 = time.thread_time()  # CPU time: robust to a shared machine
             out = fn()
-            ts.append((time.perf_counter() - t0) * 1e3)
+            ts.append((time.thread_time() - t0) * 1e3)
         return out, float(np.median(ts))
 
     field = distance_field(grid, goal)
@@ -276,8 +276,8 @@ def _write_markdown(path: Path, summary: list[dict], backends: list[dict], pngs:
             f" {_fmt(s['step_ms_median'], 2)} / {_fmt(s['step_ms_p95'], 2)} |")
     if backends:
         lines += ["", f"## A* back-ends on one re-planning problem ({backends[0]['grid']} grid, risk map of a real"
-                  " decision; cost always in DynaPlan's cost model, time = median of 5)", "",
-                  "| back-end | path cost | exact | ms |", "|---|---|---|---|"]
+                  " decision; cost always in DynaPlan's cost model, time = median thread CPU time of 5 runs)", "",
+                  "| back-end | path cost | exact | CPU ms |", "|---|---|---|---|"]
         for b in backends:
             lines.append(f"| {b['backend']} | {_fmt(b['cost'], 4)} | {b['exact']} | {b['ms']:.2f} |")
         lines += ["", "pyastar2d charges the entered cell's weight for every move, so a diagonal costs the same as"

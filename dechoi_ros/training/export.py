@@ -19,11 +19,20 @@ def _fmt(value: Any) -> str:
 
 
 def loss_table(history: list[dict[str, Any]], every: int = 1) -> str:
-    """Markdown table of the logged records that carry a validation loss."""
-    rows = [r for r in history if any(k.startswith("val_") for k in r)]
+    """Markdown table of the logged records that carry a validation loss.
+
+    ``phase`` counts warm starts: phase 0 is the first data set, each ``note`` record
+    (a warm start onto other data) begins the next phase.
+    """
+    rows, phase = [], 0
+    for r in history:
+        if "note" in r:
+            phase += 1
+        elif any(k.startswith("val_") for k in r):
+            rows.append({"phase": phase, **r})
     if not rows:
         return "(no validation records)\n"
-    keys = ["step", "wall_s"] + sorted({k for r in rows for k in r if k.startswith(("train_", "val_"))})
+    keys = ["phase", "step", "wall_s"] + sorted({k for r in rows for k in r if k.startswith(("train_", "val_"))})
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for r in rows[::every] + ([rows[-1]] if (len(rows) - 1) % every else []):
         lines.append("| " + " | ".join(_fmt(r.get(k, "")) for k in keys) + " |")
@@ -36,6 +45,12 @@ def model_card(kind: str, payload: dict[str, Any], command: str, extra: str = ""
     den = payload["config"]["denoiser"]
     params = sum(v.numel() for v in payload["state_dict"].values())
     history = meta.get("history", [])
+    data = dict(meta.get("data", {}))
+    warm = data.pop("warm_start", None)
+    warm_line = ""
+    if warm:
+        warm_line = (f"- warm start (phase 0 below): the first {warm['steps']} steps ({warm['wall_s']} s) trained on "
+                     f"{json.dumps(warm.get('data', {}))}; the remaining steps on the data above (phase 1)\n")
     return f"""# {NAMES.get(kind, kind)} — dechoi_ros shipped checkpoint
 
 - file: `{kind}.pt` (`torch.load(path, weights_only=True)`; format `{payload['format']}`; EMA weights only,
@@ -45,12 +60,12 @@ def model_card(kind: str, payload: dict[str, Any], command: str, extra: str = ""
   text encoder `{cfg.get('text_encoder')}` ({den['text_dim']}-d), predicts x0 of {den['x_dim']} channels
 - diffusion: 1000 steps, cosine (`squaredcos_cap_v2`), x0 prediction (diffusers)
 - loss weights: {json.dumps(payload['config'].get('loss_weights', {}))}
-- optimisation: Adam lr {cfg.get('lr')}, batch {cfg.get('batch_size')}, EMA decay {cfg.get('ema_decay')} (with warm-up), grad clip {cfg.get('grad_clip')}
+- optimisation: Adam lr {cfg.get('lr')} (linear warm-up {cfg.get('warmup_steps', 0)} steps), batch {cfg.get('batch_size')}, EMA decay {cfg.get('ema_decay')} (with warm-up), grad clip {cfg.get('grad_clip')}
 - seed: {meta.get('seed')}
 - steps: {meta.get('step')}; wall time: {meta.get('wall_s')} s ({float(meta.get('wall_s', 0)) / 60:.1f} min) on a shared 2-core CPU,
   {cfg.get('num_threads')} torch thread(s)
-- data: {json.dumps(meta.get('data', {}))}
-- command: `{command}`
+- data: {json.dumps(data)}
+{warm_line}- command: `{command}`
 
 ## Losses (train = running mean since the previous record; val = EMA weights, fixed windows/steps/noise; val_raw = raw weights)
 

@@ -24,7 +24,7 @@ from dechoi_ros.data.synthetic.timeline import Timeline
 
 MIN_FRAMES = 120
 MAX_FRAMES = 330
-LEAN_GRID = np.linspace(-0.1, 1.25, 28)
+LEAN_GRID = np.linspace(-0.1, 1.1, 25)
 SQUAT_GRID = np.linspace(0.0, 0.6, 25)
 
 
@@ -137,10 +137,10 @@ def _grid_search(body: SubjectBody, targets_body: np.ndarray, weight: np.ndarray
     sh = table[None, :, None] + np.array([0, 0, 1.0])[None, None, None, None] * pel_z[None, None, :, None, None]
     # sh: (1, L, S, 2, 3); targets (T, 1, 1, 2, 3)
     dist = np.linalg.norm(targets_body[:, None, None] - sh, axis=-1)  # (T, L, S, 2)
-    far = np.maximum(dist - 0.84 * reach, 0.0)
-    near = np.maximum(0.42 * reach - dist, 0.0)
-    reach_cost = (300.0 * far ** 2 + 60.0 * near ** 2).sum(-1)     # (T, L, S)
-    reg = 0.25 * LEAN_GRID[:, None] ** 2 + 2.5 * SQUAT_GRID[None, :] ** 2
+    far = np.maximum(dist - 0.9 * reach, 0.0)
+    near = np.maximum(0.3 * reach - dist, 0.0)
+    reach_cost = (400.0 * far ** 2 + 20.0 * near ** 2).sum(-1)     # (T, L, S)
+    reg = 0.6 * LEAN_GRID[:, None] ** 2 + 4.0 * SQUAT_GRID[None, :] ** 2
     cost = weight[:, None, None] * reach_cost + reg[None]
     flat = cost.reshape(len(cost), -1).argmin(-1)
     li, si = np.unravel_index(flat, cost.shape[1:])
@@ -230,7 +230,7 @@ def animate(spec: SequenceSpec, body: SubjectBody, mesh, tl: Timeline, rng: np.r
         bulge = (np.sin(np.pi * weight) * 0.15)[:, None] * fw
         hands[:, s] = (1 - w) * idle + w * np.where(has[:, None], grasp_pts[:, s], idle) + bulge
         idle_pole = normalize(-fw + 0.3 * out - 0.2 * up)
-        grasp_pole = normalize(-0.4 * fw - 0.7 * up + 0.7 * out)
+        grasp_pole = normalize(-0.35 * fw - 0.85 * up + 0.4 * out)
         poles[:, s] = normalize((1 - w) * idle_pole + w * grasp_pole)
     # Head looks at the object (or ahead while walking far from it).
     head_z = z + 0.65

@@ -54,13 +54,14 @@ def compute_grasp(scene: Scene, tl: Timeline, mode: str, grasp_z: float) -> Gras
     width = hi_l - lo_l
     spread = min(0.22, 0.32 * width) * rng.uniform(0.85, 1.0)
     up = np.array([0.0, 0.0, 1.0])
+    lo_f, _ = extent_along(scene.mesh, tl.obj_rot, fw)
     if mode == "sides":
-        shift = fw * rng.uniform(-0.03, 0.03)
+        # hold the sides a little towards the near half (people do not reach across the object)
+        shift = fw * (0.3 * lo_f + rng.uniform(-0.03, 0.03))
         q = np.stack([c + left * 1.5 + shift + up * grasp_z, c - left * 1.5 + shift + up * grasp_z])
     elif mode == "near":
         q = np.stack([c - fw * 1.5 + left * spread + up * grasp_z, c - fw * 1.5 - left * spread + up * grasp_z])
     elif mode == "top_edge":
-        lo_f, _ = extent_along(scene.mesh, tl.obj_rot, fw)
         top = scene.height
         base = c + fw * (lo_f - 0.2) + up * (top + 0.2)
         q = np.stack([base + left * spread, base - left * spread])

@@ -1,0 +1,29 @@
+"""``dechoi eval``: verbs are registered and bad input gives a one-line error, not a traceback."""
+import subprocess
+import sys
+
+from dechoi_ros.cli import build_parser, main
+
+
+def test_eval_verbs_parse():
+    parser = build_parser()
+    args = parser.parse_args(["eval", "table1", "--data", "D", "--methods", "gt,dechoi", "--limit", "3"])
+    assert args.table == "table1" and args.methods == "gt,dechoi" and args.limit == 3
+    args = parser.parse_args(["eval", "train-evaluator", "--data", "D", "--max-minutes", "1"])
+    assert args.max_minutes == 1.0
+
+
+def test_missing_data_folder_is_a_one_line_error(tmp_path, capsys):
+    code = main(["eval", "table1", "--data", str(tmp_path / "nowhere"), "--out-dir", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "nowhere" in err and "Traceback" not in err
+
+
+def test_unknown_method_is_rejected(tmp_path, capsys):
+    code = main(["eval", "table2", "--data", str(tmp_path), "--methods", "gt,magic"])
+    assert code == 2 and "magic" in capsys.readouterr().err
+
+
+def test_sanity_needs_exactly_one_source(capsys):
+    assert main(["eval", "sanity"]) == 2
+    assert "exactly one" in capsys.readouterr().err
