@@ -43,6 +43,7 @@ def register(subparsers) -> None:
         tab.add_argument("--tg", help="TG weights file (e.g. runs/tg/ema.pt)")
         tab.add_argument("--ag", help="AG weights file")
         tab.add_argument("--chois", help="CHOIS-style weights file")
+        tab.add_argument("--evaluator", help="evaluator weights (default: shipped)")
         tab.add_argument("--methods", help="comma-separated rows: gt,chois,linear,dechoi,oracle")
         tab.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"))
         tab.add_argument("--steps", type=int)
@@ -89,7 +90,7 @@ def _table(args: argparse.Namespace) -> int:
 
     split = lambda s, f=str: None if s is None else [f(x) for x in s.split(",") if x]  # noqa: E731
     cfg = TableConfig.from_yaml(Path(args.config) if args.config else None, data_dir=args.data,
-                                checkpoints=args.checkpoints, tg=args.tg, ag=args.ag, chois=args.chois,
+                                checkpoints=args.checkpoints, tg=args.tg, ag=args.ag, chois=args.chois, evaluator=args.evaluator,
                                 methods=split(args.methods), sampler=args.sampler, steps=args.steps,
                                 seeds=split(args.seeds, int), limit=args.limit, out_dir=args.out_dir)
     result = run_table(cfg)

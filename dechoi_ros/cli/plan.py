@@ -39,6 +39,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument("--name", default="planning_bench", help="report file stem (NAME.md, NAME.csv)")
     bench.set_defaults(func=_bench)
 
+    cmp_ = sub.add_parser("compare", help="compare benchmark runs (predictors, risk maps) on their shared scenarios")
+    cmp_.add_argument("--out", default="docs/results", help="folder holding the runs' NAME_episodes.csv")
+    cmp_.add_argument("--runs", nargs="+", required=True, help="run names (the --name of each 'plan bench')")
+    cmp_.add_argument("--name", default="planning_compare", help="report file stem")
+    cmp_.set_defaults(func=_compare)
+
 
 def _scene(args: argparse.Namespace) -> int:
     from dechoi_ros.planning.grid import inflate, project_scene
@@ -94,4 +100,12 @@ def _bench(args: argparse.Namespace) -> int:
               f" re-plan {s['replan_ms_median']:.1f}/{s['replan_ms_p95']:.1f} ms wall,"
               f" {s['replan_cpu_ms_median']:.1f}/{s['replan_cpu_ms_p95']:.1f} ms CPU (median/p95)")
     print(f"wrote {args.out}/{args.name}.md ({res['wall_s']:.0f} s)")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from dechoi_ros.planning.bench import compare_runs
+
+    out = compare_runs(args.out, args.runs, args.name)
+    print(out.read_text())
     return 0

@@ -3,7 +3,7 @@
 * R-precision (top-3, batches of 32) of matched motion-text pairs: well above
   chance (3/32 = 0.094); it should be at least 0.7 on the test subjects.
 * The same with the texts shuffled among the motions: back to chance.
-* FID between two random halves of the real data: near 0, far below FID of the
+* FID between two random halves of the real data (mean over splits): near 0, far below FID of the
   real data against the same motions with their frames shuffled in time.
 """
 from __future__ import annotations
@@ -42,15 +42,17 @@ def evaluator_sanity(model: MotionTextEvaluator, windows: EvaluatorWindows, text
     text = embed_texts(model, windows.texts, text_encoder, bank)
     rng = np.random.default_rng(seed)
     shuffled_text = text[rng.permutation(len(text))]
-    order = rng.permutation(len(motion))
-    half_a, half_b = motion[order[: len(order) // 2]], motion[order[len(order) // 2:]]
+    halves = []
+    for _ in range(repeats):  # mean over random splits: one split of a small set is noisy
+        order = rng.permutation(len(motion))
+        halves.append(fid(motion[order[: len(order) // 2]], motion[order[len(order) // 2:]]))
     shuffled_time = embed_motions(model, time_shuffled(windows.joints, seed))
     return {
         "windows": len(windows),
         "chance_r_precision": CHANCE_R_PRECISION,
         "r_precision": mean_r_precision(text, motion, repeats, seed),
         "r_precision_shuffled_text": mean_r_precision(shuffled_text, motion, repeats, seed),
-        "fid_half_vs_half": fid(half_a, half_b),
+        "fid_half_vs_half": float(np.mean(halves)),
         "fid_real_vs_time_shuffled": fid(motion, shuffled_time),
         "diversity_real": diversity(motion, seed=seed),
     }

@@ -19,7 +19,7 @@ from dechoi_ros.body.skeleton import SMPLX_JOINT_INDEX
 
 
 class SparseSkinning:
-    """``forward(betas, root_orient, pose_body, trans)`` like :meth:`BodyModel.forward` (float32 numpy)."""
+    """``forward(betas, root_orient, pose_body, trans)`` like :meth:`BodyModel.forward` (float64 numpy)."""
 
     def __init__(self, body_model) -> None:
         from scipy import sparse
@@ -71,4 +71,5 @@ class SparseSkinning:
             verts.index_add_(0, idx, (homog[idx] * w[:, None]) @ affine[j])
         verts = verts.reshape(self.num_vertices, frames, 3).transpose(0, 1) + tr[:, None]
         out_joints = posed_joints[:, self._index] + tr[:, None]
-        return BodyOutput(joints=out_joints.numpy().astype(np.float32), vertices=verts.numpy().astype(np.float32))
+        # float64 out: the metrics compute in float64, so this saves them a copy of every vertex array
+        return BodyOutput(joints=out_joints.numpy(), vertices=verts.numpy())

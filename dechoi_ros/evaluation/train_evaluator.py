@@ -26,8 +26,8 @@ import torch
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.evaluation.texts import text_groups
 from dechoi_ros.evaluation.windows import EvaluatorWindows
-from dechoi_ros.models.evaluator import EVALUATOR_PATH, EvaluatorConfig, MotionTextEvaluator, contrastive_loss, \
-    save_evaluator
+from dechoi_ros.models.evaluator import (EVALUATOR_PATH, EvaluatorConfig, MotionTextEvaluator, contrastive_loss,
+                                         save_evaluator)
 
 
 @dataclass
@@ -82,7 +82,7 @@ def _lr_at(step: int, cfg: EvaluatorTrainConfig) -> float:
     return cfg.lr * warm * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * progress)))
 
 
-def _val_r_precision(model: MotionTextEvaluator, joints: torch.Tensor, text_emb_fn, groups: np.ndarray) -> float:
+def _val_r_precision(model: MotionTextEvaluator, joints: torch.Tensor, text_emb_fn) -> float:
     from dechoi_ros.evaluation.sanity import mean_r_precision
 
     model.eval()
@@ -160,10 +160,10 @@ def train_evaluator(cfg: EvaluatorTrainConfig, command: str = "", progress: bool
         bar.update()
         bar.set_postfix(loss=f"{ema_loss:.3f}", best=f"{best['val_r_precision']:.3f}")
         if (step + 1) % cfg.val_every == 0 or step + 1 == cfg.max_steps:
-            val = _val_r_precision(model, joints[torch.as_tensor(val_rows)], val_text, groups.numpy()) \
+            val = _val_r_precision(model, joints[torch.as_tensor(val_rows)], val_text) \
                 if len(val_rows) >= 2 else float("nan")
             rec = {"step": step + 1, "loss": round(ema_loss, 5), "val_r_precision": round(val, 4),
-                   "temperature": round(float(1.0 / model.logit_scale.exp()), 5),
+                   "temperature": round(float(1.0 / model.logit_scale.detach().exp()), 5),
                    "minutes": round((time.time() - started) / 60, 2)}
             history.append(rec)
             log.write(json.dumps(rec) + "\n")

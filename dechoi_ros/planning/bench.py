@@ -22,7 +22,7 @@ from dechoi_ros.errors import DechoiError
 from dechoi_ros.planning.astar import LAMBDA_R, astar, distance_field, path_cost
 from dechoi_ros.planning.dynaplan import DynaPlanConfig, EpisodeResult, simulate
 from dechoi_ros.planning.prediction import make_predictor
-from dechoi_ros.planning.scenarios import Scenario, make_scenario
+from dechoi_ros.planning.scenarios import Scenario, iter_scenarios
 
 SUMMARY_FIELDS = ["table", "method", "episodes", "success_rate", "collision_rate", "reached_rate",
                   "length_ratio_mean", "wait_s_mean", "decisions", "detours", "waits", "replan_ms_median",
@@ -77,16 +77,9 @@ def summarise(rows: list[EpisodeRow], table: str, method: str) -> dict:
 
 
 def _scenarios(table: str, n: int, seed0: int, counts: Callable[[int], int], skipped: list[str]) -> list[Scenario]:
-    out: list[Scenario] = []
-    seed = seed0
-    while len(out) < n:
-        try:
-            out.append(make_scenario(seed, counts(seed)))
-        except DechoiError as err:
-            skipped.append(f"{table}: {err}")
-        seed += 1
-        if seed - seed0 > 4 * n + 20:
-            raise DechoiError(f"could only build {len(out)} of {n} scenarios for table {table}")
+    reasons: list[str] = []
+    out = list(iter_scenarios(n, counts, seed0, skipped=reasons))
+    skipped.extend(f"{table}: {r}" for r in reasons)
     return out
 
 
@@ -205,7 +198,8 @@ def run_benchmark(out_dir: str | Path, n_single: int = 100, n_multi: int = 90, p
             rows.append(EpisodeRow(table, sc.seed, len(sc.counterparts), "static A*", grid_s, static))
             rows.append(EpisodeRow(table, sc.seed, len(sc.counterparts), f"DynaPlan ({predictor})", grid_s, dyn))
             if i < n_png:
-                png = f"{'single' if table.startswith('1') else 'multi'}_seed{sc.seed}.png"
+                prefix = "" if name == "planning_bench" else f"{name.removeprefix('planning_bench_')}_"
+                png = f"{prefix}{'single' if table.startswith('1') else 'multi'}_seed{sc.seed}.png"
                 plot_episode(sc.grid, dyn, png_dir / png, raw=sc.raw_grid, static_result=static,
                              title=f"{table}, seed {sc.seed}: DynaPlan {'success' if dyn.success else 'failure'}, "
                                    f"static A* {'collides' if static.collided else 'is safe'}")
@@ -227,8 +221,9 @@ def run_benchmark(out_dir: str | Path, n_single: int = 100, n_multi: int = 90, p
         wr = csv.DictWriter(f, fieldnames=list(dicts[0]))
         wr.writeheader()
         wr.writerows(dicts)
-    _write_markdown(out_dir / f"{name}.md", summary, backend_rows, pngs, rows, skipped, wall, predictor,
-                    risk_mode, cfg)
+    command = (f"dechoi plan bench --out {out_dir} --single {n_single} --multi {n_multi} --predictor {predictor}"
+               f" --risk-mode {risk_mode} --pngs {n_png} --seed {seed0} --name {name}")
+    _write_markdown(out_dir / f"{name}.md", summary, backend_rows, pngs, rows, skipped, wall, command, cfg)
     return {"summary": summary, "backends": backend_rows, "wall_s": wall, "skipped": skipped}
 
 
@@ -237,14 +232,13 @@ def _fmt(v: float, digits: int = 3) -> str:
 
 
 def _write_markdown(path: Path, summary: list[dict], backends: list[dict], pngs: list[str], rows: list[EpisodeRow],
-                    skipped: list[str], wall: float, predictor: str, risk_mode: str, cfg: DynaPlanConfig) -> None:
+                    skipped: list[str], wall: float, command: str, cfg: DynaPlanConfig) -> None:
     grids = sorted({r.grid for r in rows}, key=lambda g: int(g.split("x")[0]) * int(g.split("x")[1]))
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     lines = [
         "# DynaPlan benchmark (planning only)",
         "",
-        f"Command: `dechoi plan bench --out {path.parent} --predictor {predictor} --risk-mode {risk_mode}"
-        f" --name {path.stem}`"
+        f"Command: `{command}`"
         f" ({len(rows) // 2} scenarios, {wall:.0f} s wall on {os.cpu_count()} CPU cores, {platform.machine()};"
         f" load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f}: the machine was shared, so"
         " latencies are pessimistic).",
@@ -292,3 +286,42 @@ def _write_markdown(path: Path, summary: list[dict], backends: list[dict], pngs:
               " predictions at re-plans; diamonds/circles = detour/wait decisions):", ""]
     lines += [f"![{p}](planning/{p})" for p in pngs]
     path.write_text("\n".join(lines) + "\n")
+
+
+def compare_runs(out_dir: str | Path, names: list[str], out_name: str = "planning_compare") -> Path:
+    """Compare DynaPlan rows of several benchmark runs on the scenarios they share (from the episode CSVs).
+
+    Different predictors or risk maps are compared on exactly the same seeds,
+    even when one run used fewer scenarios than another.
+    """
+    out_dir = Path(out_dir)
+    runs = {}
+    for name in names:
+        path = out_dir / f"{name}_episodes.csv"
+        if not path.is_file():
+            raise DechoiError(f"benchmark episodes not found: {path} (run 'dechoi plan bench --name {name}' first)")
+        with open(path) as f:
+            runs[name] = [r for r in csv.DictReader(f) if r["method"].startswith("DynaPlan")]
+    keys = None
+    for rows in runs.values():
+        k = {(r["table"], r["seed"]) for r in rows}
+        keys = k if keys is None else keys & k
+    lines = [f"# DynaPlan runs compared on their {len(keys)} shared scenarios", "",
+             "Computed by `dechoi plan compare --out " + str(out_dir) + " --runs " + " ".join(names) + "` from each"
+             " run's `NAME_episodes.csv` (the command of each run is at the top of its `NAME.md`).", "",
+             "| table | run | method | episodes | success | collision | length ratio | wait [s] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for table in sorted({t for t, _ in keys}):
+        for name, rows in runs.items():
+            sel = [r for r in rows if (r["table"], r["seed"]) in keys and r["table"] == table]
+            if not sel:
+                continue
+            reached = [float(r["length_ratio"]) for r in sel if r["reached"] == "1"]
+            lines.append(
+                f"| {table} | {name} | {sel[0]['method']} | {len(sel)} |"
+                f" {np.mean([r['success'] == '1' for r in sel]):.1%} | {np.mean([r['collided'] == '1' for r in sel]):.1%} |"
+                f" {np.mean(reached) if reached else float('nan'):.3f} |"
+                f" {np.mean([int(r['wait_steps']) for r in sel]) * DynaPlanConfig().step_seconds:.2f} |")
+    out = out_dir / f"{out_name}.md"
+    out.write_text("\n".join(lines) + "\n")
+    return out

@@ -8,6 +8,7 @@ That makes every scenario a real test of detour-or-wait rather than an empty roo
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -97,3 +98,27 @@ def make_scenario(seed: int, n_counterparts: int = 1, resolution: float = 0.05, 
         else:
             raise DechoiError(f"scenario {seed}: could not place counterpart {k} across the agent's path")
     return Scenario(seed=seed, scene=scene, raw_grid=raw, grid=grid, start=start, goal=goal, counterparts=counterparts)
+
+
+def iter_scenarios(n: int, n_counterparts: int | Callable[[int], int] = 1, seed0: int = 0,
+                   skipped: list[str] | None = None, max_tries: int | None = None) -> Iterator[Scenario]:
+    """The first ``n`` buildable scenarios from ``seed0`` on (seeds whose layout admits no crossing are skipped).
+
+    ``n_counterparts`` may be a function of the seed; skipped seeds' reasons
+    are appended to ``skipped`` when given.
+    """
+    count = (lambda s: n_counterparts) if isinstance(n_counterparts, int) else n_counterparts
+    limit = max_tries if max_tries is not None else 4 * n + 20
+    made, seed = 0, seed0
+    while made < n:
+        if seed - seed0 >= limit:
+            raise DechoiError(f"could only build {made} of {n} scenarios from seed {seed0} in {limit} seeds")
+        try:
+            sc = make_scenario(seed, count(seed))
+        except DechoiError as err:
+            if skipped is not None:
+                skipped.append(str(err))
+        else:
+            made += 1
+            yield sc
+        seed += 1

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.synthesis.reach import MAX_GOAL_DISTANCE, measure_goal_reach  # noqa: F401 (re-exported)
+from dechoi_ros.synthesis.priors import MAX_GOAL_DISTANCE, STANDING_POSE
 
 SAMPLERS = ("ddpm", "ddim", "dpm")
 NUM_BETAS = 16
@@ -81,11 +81,8 @@ def facing_orientation(facing_deg: float) -> np.ndarray:
 
 
 def standing_body_pose() -> np.ndarray:
-    """Axis-angle (21, 3) of a relaxed standing pose: zero except both arms lowered about 70 degrees."""
-    pose = np.zeros((21, 3))
-    pose[16 - 1] = (0.0, 0.0, -math.radians(70))  # left shoulder (arm along model +x) down
-    pose[17 - 1] = (0.0, 0.0, math.radians(70))   # right shoulder down
-    return pose
+    """Axis-angle (21, 3) of the relaxed stance training sequences start from (see :mod:`.priors`)."""
+    return STANDING_POSE.copy()
 
 
 @dataclass

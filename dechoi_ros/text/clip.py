@@ -52,6 +52,8 @@ def _load_model(path: Path, model_name: str, model_config: dict[str, Any] | str 
         raise DechoiError(f"cannot load CLIP checkpoint {path} as {model_name}: {err}".splitlines()[0]) from err
     if not all(hasattr(model, a) for a in ("token_embedding", "transformer", "ln_final", "positional_embedding")):
         raise DechoiError(f"CLIP model {model_name} has no plain text tower (token_embedding/ln_final)")
+    if hasattr(model, "visual"):
+        model.visual = torch.nn.Identity()  # only the text tower is used: free the image tower's memory
     return model.eval()
 
 

@@ -50,8 +50,8 @@ def ship(train_dir: Path, assets_dir: Path = DEFAULT_WEIGHTS_DIR, command: str =
         "  bivariate Gaussian NLL in log space (see social_stgcnn.py for the fixes to the reference code)",
         f"- command: `{command or 'dechoi predictor train --split all'}` then `dechoi predictor ship`",
         f"- config: `{json.dumps(cfg)}`",
-        f"- machine: {platform.processor() or platform.machine()}, torch {torch.__version__}, 1 thread,",
-        "  shared with other jobs (wall times are what this run took, not a clean benchmark)",
+        f"- machine: {platform.machine()} CPU, 1 torch thread (torch {torch.__version__} when shipped),",
+        "  shared with other jobs: wall times are what this run took, not a clean benchmark",
         "",
         "| split | epochs | best epoch | wall (s) | val ADE | val FDE | test ADE | test FDE | test windows |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -62,7 +62,8 @@ def ship(train_dir: Path, assets_dir: Path = DEFAULT_WEIGHTS_DIR, command: str =
                      f"{r['val']['ade']:.3f} | {r['val']['fde']:.3f} | {t['ade']:.3f} | {t['fde']:.3f} | "
                      f"{t['windows']} |")
     lines += ["", "Test figures: best of 20 samples per agent, windows with at least 2 pedestrians",
-              "(the reference protocol); val figures use all windows.", ""]
+              "(the reference protocol); val figures use all windows. A best epoch equal to the",
+              "budget means the split was still improving when training stopped.", ""]
     card = assets_dir / "MODEL_CARD.md"
     card.write_text("\n".join(lines))
     summary = {s: {k: r[k] for k in ("config", "best_epoch", "wall_s", "val", "test")} for s, r in runs.items()}
@@ -92,8 +93,13 @@ def scene_counterparts(seeds: range, weights: str | Path | None = None, stride: 
 
     pred = SocialSTGCNNPredictor(weights, num_samples=num_samples, seed=0)
     errs: dict[str, list[np.ndarray]] = {"mean": [], "best20": [], "cv": []}
+    used = 0
     for seed in seeds:
-        sc = make_scenario(seed, n_counterparts=1)
+        try:
+            sc = make_scenario(seed, n_counterparts=1)
+        except DechoiError:  # a seed whose scene has no room for a crossing counterpart
+            continue
+        used += 1
         for cp in sc.counterparts:
             for t in range(cp.delay, cp.delay + len(cp.cells), stride):
                 hist = cp.history(t, OBS_LEN, stride)
@@ -108,7 +114,8 @@ def scene_counterparts(seeds: range, weights: str | Path | None = None, stride: 
     out = {}
     for k, v in errs.items():
         arr = np.stack(v)
-        out[k] = {"ade": float(arr[:, 0].mean()), "fde": float(arr[:, 1].mean()), "n": int(len(arr))}
+        out[k] = {"ade": float(arr[:, 0].mean()), "fde": float(arr[:, 1].mean()), "n": int(len(arr)),
+                  "scenarios": used}
     return out
 
 
@@ -186,13 +193,21 @@ def write_results(stem: Path, rows: list[dict], bench: dict | None = None,
            "frames, as the reference code's `num_peds_considered > min_ped`); \"all windows\" also keeps",
            "single-pedestrian windows (which the fixed model handles). Constant velocity: the last observed",
            "displacement extrapolated, deterministic, on the reference windows.", ""]
+    worse = [f"{r['split'].upper()} ({', '.join(m.upper() for m in ('ade', 'fde') if r[f'{m}_mp2'] > r[f'paper_{m}'] + 0.005)})"
+             for r in rows if r["ade_mp2"] > r["paper_ade"] + 0.005 or r["fde_mp2"] > r["paper_fde"] + 0.005]
+    md += [f"Worse than the paper on: {'; '.join(worse) if worse else 'none'}. Weights, training",
+           "configuration, epochs and wall times: dechoi_ros/assets/predictor/MODEL_CARD.md.", ""]
     if scenes:
         md += ["## Scene counterparts", "",
                "Counterparts of the procedural planning scenarios (one 5 cm cell per planner step, observed",
-               "every 8 steps = 0.4 s, as DynaPlan feeds the predictor); every predictor step of each walk.", "",
-               "| predictor | ADE | FDE | predictions |", "|---|---|---|---|"]
+               "every 8 steps = 0.4 s, as DynaPlan feeds the predictor); every predictor step of each walk.",
+               "These walks are short A* paths (3-8 m) that start from rest and stop at their goal inside the",
+               "4.8 s horizon, with 45-degree turns, so every predictor overshoots; the table measures that.", "",
+               "| predictor | ADE | FDE | predictions | scenarios |", "|---|---|---|---|---|"]
+        names = {"mean": "Social-STGCNN (eth.pt), mean path", "best20": "Social-STGCNN (eth.pt), best of 20",
+                 "cv": "constant velocity"}
         for k, v in scenes.items():
-            md.append(f"| {k} | {v['ade']:.3f} | {v['fde']:.3f} | {v['n']} |")
+            md.append(f"| {names[k]} | {v['ade']:.3f} | {v['fde']:.3f} | {v['n']} | {v['scenarios']} |")
         md.append("")
     if bench:
         md += ["## Speed", "",

@@ -192,7 +192,8 @@ def train_split(cfg: TrainConfig, out_dir: Path, root: Path | None = None,
         tmp.replace(ckpt_path)
         bar.set_postfix(nll=f"{loss:.3f}", val_ade=f"{val['ade']:.3f}", best=state["best_epoch"])
     model.load_state_dict(torch.load(out_dir / f"{cfg.split}.pt", weights_only=True))
-    result = {"config": asdict(cfg), "best_epoch": state["best_epoch"], "wall_s": state["wall_s"],
+    result = {"config": asdict(cfg), "torch": torch.__version__,
+              "best_epoch": state["best_epoch"], "wall_s": state["wall_s"],
               "history": state["history"], "val": evaluate(model, val_ws, cfg.num_samples, cfg.seed),
               "test": evaluate_split(model, cfg.split, root, cfg.num_samples, cfg.seed)}
     (out_dir / f"{cfg.split}.json").write_text(json.dumps(result, indent=1))

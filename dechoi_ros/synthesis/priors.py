@@ -1,0 +1,66 @@
+"""Defaults measured on the synthetic training data, so that requests stay inside what the generators learned.
+
+* :data:`MAX_GOAL_DISTANCE` (the "goal out of reach" bound): the 99th
+  percentile of the first-to-last-frame object-centroid xy displacement over
+  training windows, rounded up to 10 cm. ``measure_synthetic_reach(200, seed=123)``
+  (200 generated training sequences, 828 stride-30 windows): p50 0.78 m,
+  p95 1.91 m, p99 2.19 m, max 2.74 m. A farther goal needs a long-sequence
+  plan (sub-goals, :mod:`dechoi_ros.synthesis.chain`).
+* :data:`STANDING_POSE` (the default human start): the rotation mean, per
+  joint, of the first-frame ``pose_body`` of ``measure_standing_pose(40, seed=321)``
+  (39 sequences passed the generator's checks; per-joint spread at most
+  0.048 rad): the relaxed stance every training sequence starts from (arms
+  hanging, knees slightly bent).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+MAX_GOAL_DISTANCE = 2.2
+
+#: Axis-angle (21, 3) of joints 1-21 (SMPL-X order) of the mean training start pose.
+STANDING_POSE = np.array([
+    [-0.255, 0.042, 0.021], [-0.254, -0.043, -0.02], [0.01, 0.0, 0.0], [0.453, 0.007, 0.008],
+    [0.45, -0.007, -0.008], [0.01, 0.0, 0.0], [-0.209, 0.004, -0.024], [-0.208, -0.004, 0.023],
+    [0.01, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.204, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+    [0.204, 0.0, 0.0], [0.395, 0.057, -1.339], [0.395, -0.057, 1.339], [0.0, -0.807, 0.0], [0.0, 0.806, 0.0],
+    [-0.298, 0.273, -0.075], [-0.298, -0.273, 0.075],
+])
+
+
+def measure_goal_reach(object_centroids: np.ndarray, percentile: float = 99.0) -> float:
+    """Percentile (metres) of the first-to-last-frame object xy displacement over windows ``(N, T, 3)``."""
+    c = np.asarray(object_centroids, dtype=np.float64)
+    return float(np.percentile(np.linalg.norm(c[:, -1, :2] - c[:, 0, :2], axis=-1), percentile))
+
+
+def _generated(num_sequences: int, seed: int):
+    from dechoi_ros.data.synthetic.compose import object_mesh
+    from dechoi_ros.data.synthetic.generate import generate_checked, sample_specs
+
+    for spec in sample_specs(num_sequences, seed=seed):
+        record = generate_checked(spec)["record"]
+        if record is not None:
+            yield spec, record, object_mesh(spec)
+
+
+def measure_synthetic_reach(num_sequences: int = 200, seed: int = 123) -> dict[str, float]:
+    """Generate training sequences and return displacement percentiles of their stride windows."""
+    from dechoi_ros.data.features import record_motion
+    from dechoi_ros.data.windows import take_window, window_starts
+
+    windows = []
+    for _, record, mesh in _generated(num_sequences, seed):
+        centroids = record_motion(record, mesh.vertices)["obj_centroid"]
+        windows.extend(take_window(centroids, s) for s in window_starts(len(centroids), "stride"))
+    w = np.stack(windows)
+    return {"windows": float(len(w)), **{f"p{p}": measure_goal_reach(w, p) for p in (50, 95, 99, 100)}}
+
+
+def measure_standing_pose(num_sequences: int = 40, seed: int = 321) -> tuple[np.ndarray, float]:
+    """(per-joint rotation mean (21, 3) of first-frame poses, largest per-joint std in radians)."""
+    from scipy.spatial.transform import Rotation
+
+    poses = np.array([np.asarray(r["pose_body"][0]).reshape(21, 3) for _, r, _ in _generated(num_sequences, seed)])
+    mean = np.stack([Rotation.from_rotvec(poses[:, j]).mean().as_rotvec() for j in range(21)])
+    return mean, float(poses.std(axis=0).max())
