@@ -26,6 +26,7 @@ def register(subparsers) -> None:
     train.add_argument("--max-steps", type=int, dest="max_steps")
     train.add_argument("--max-minutes", type=float, dest="max_minutes")
     train.add_argument("--seed", type=int)
+    train.add_argument("--init-from", dest="init_from", help="warm start from these evaluator weights")
     train.set_defaults(func=_train)
 
     sanity = verbs.add_parser("sanity", help="sanity figures of an evaluator on ground-truth windows")
@@ -63,7 +64,8 @@ def _train(args: argparse.Namespace) -> int:
     from dechoi_ros.evaluation.train_evaluator import EvaluatorTrainConfig, train_evaluator
 
     cfg = EvaluatorTrainConfig.from_yaml(args.config, data_dir=args.data, out=args.out, max_steps=args.max_steps,
-                                         max_minutes=args.max_minutes, seed=args.seed)
+                                         max_minutes=args.max_minutes, seed=args.seed,
+                                         init_from=args.init_from)
     summary = train_evaluator(cfg, command=_command())
     card = write_model_card(cfg, summary)
     print(f"wrote {cfg.out} and {card}")

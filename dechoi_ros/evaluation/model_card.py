@@ -30,6 +30,7 @@ def write_model_card(cfg: EvaluatorTrainConfig, summary: dict[str, Any], sanity:
     table += [f"| {h['step']} | {h['loss']:.4f} | {h['val_r_precision']:.3f} | {h['temperature']:.4f} | {h['minutes']} |"
               for h in hist]
     sanity_lines = [f"| {k} | {_fmt(v)} |" for k, v in sanity.items()]
+    warm = f"\n- warm start: from `{cfg.init_from}` (its config and input statistics kept)" if cfg.init_from else ""
     text = f"""# Motion-text evaluator (R_prec, FID, DIV) - dechoi_ros shipped weights
 
 - file: `{Path(cfg.out).name}` (`dechoi_ros.models.evaluator.load_evaluator()`; `torch.load(weights_only=True)`),
@@ -47,7 +48,7 @@ def write_model_card(cfg: EvaluatorTrainConfig, summary: dict[str, Any], sanity:
   joint jitter {cfg.noise_std} m, seed {cfg.seed}, {cfg.num_threads} torch thread(s)
 - run: {summary['steps_run']} steps in {summary['wall_minutes']} min (shared 2-core CPU); shipped weights = best
   validation R-precision, step {summary['best']['step']} (val R_prec {_fmt(summary['best']['val_r_precision'])})
-- command: `{summary.get('command') or summary.get('argv')}`
+- command: `{summary.get('command') or summary.get('argv')}`{warm}
 
 ## Sanity figures of the shipped weights (test subjects, first window of each test sequence)
 

@@ -47,6 +47,7 @@ class EvaluatorTrainConfig:
     noise_std: float = 0.005  # metres of Gaussian jitter on joints (augmentation)
     seed: int = 0
     num_threads: int = 1
+    init_from: str = ""  # warm start from an evaluator weights file (its config and input statistics are kept)
 
     @classmethod
     def from_yaml(cls, path: str | Path | None, **overrides: Any) -> "EvaluatorTrainConfig":
@@ -117,8 +118,14 @@ def train_evaluator(cfg: EvaluatorTrainConfig, command: str = "", progress: bool
     train_rows, val_rows = np.nonzero(~is_val)[0], np.nonzero(is_val)[0]
     joints = torch.from_numpy(windows.joints)
 
-    model = MotionTextEvaluator(EvaluatorConfig.from_dict(cfg.model))
-    model.set_input_statistics(joints[torch.as_tensor(train_rows)])
+    if cfg.init_from:
+        from dechoi_ros.models.evaluator import load_evaluator
+
+        model = load_evaluator(cfg.init_from)[0].requires_grad_(True)
+    else:
+        model = MotionTextEvaluator(EvaluatorConfig.from_dict(cfg.model))
+        model.set_input_statistics(joints[torch.as_tensor(train_rows)])
+    model.train()
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     out_path = Path(cfg.out)
     log_path = out_path.with_name("train_log.jsonl")

@@ -54,6 +54,12 @@ class Batch:
     graph: GraphBatch
 
 
+def _rotate(xy: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    """Rotate ``(P, T, 2)`` points of agent ``p`` by ``ang[p]`` radians about the origin."""
+    c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+    return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], -1).astype(np.float32)
+
+
 def make_batch(ws: WindowSet, idx: np.ndarray, rotations: np.ndarray | None = None) -> Batch:
     """Stack windows ``idx``; ``rotations`` (angles, one per window) rotate each window's motion.
 
@@ -64,12 +70,8 @@ def make_batch(ws: WindowSet, idx: np.ndarray, rotations: np.ndarray | None = No
     rel = ws.rel[rows]
     absn = ws.abs[rows]
     if rotations is not None:
-        sizes = ws.sizes()[idx]
-        ang = np.repeat(rotations, sizes)
-        c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
-        rot = lambda a: np.stack([c * a[..., 0] - s * a[..., 1], s * a[..., 0] + c * a[..., 1]], -1)  # noqa: E731
-        rel = rot(rel).astype(np.float32)
-        absn = rot(absn).astype(np.float32)
+        ang = np.repeat(rotations, ws.sizes()[idx])
+        rel, absn = _rotate(rel, ang), _rotate(absn, ang)
     graphs = [ws.window(w)[2] for w in idx]
     return Batch(torch.from_numpy(np.ascontiguousarray(rel[:, :OBS_LEN])),
                  torch.from_numpy(np.ascontiguousarray(rel[:, OBS_LEN:])),
