@@ -1,5 +1,4 @@
 """ETH/UCY windows: Social-GAN protocol (8 + 12 frames, stride 1, peds present in all 20 frames)."""
-import os
 
 import numpy as np
 import pytest

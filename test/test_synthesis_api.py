@@ -127,3 +127,12 @@ def test_a_long_sequence_chains_windows_through_sub_goals(pipeline):
     assert np.allclose(centroids[-1, :2], [2.6, 1.2], atol=1e-4)
     assert np.allclose(centroids[119, :2], [1.8, 0.4], atol=1e-4)  # the first sub-goal at the joint
     assert np.isfinite(seq.pose_body).all()
+
+
+def test_an_object_mesh_file_works_like_a_catalog_name(pipeline, tmp_path):
+    path = tmp_path / "crate.obj"
+    trimesh.creation.box((0.5, 0.4, 0.3)).apply_translation([0.0, 0.0, 0.15]).export(path)
+    item = synthesize(request(object=str(path), steps=1), pipeline=pipeline)
+    assert len(item.obj_vertices) == 8 and item.obj_name == str(path)
+    assert np.allclose(item.object_centroids()[0], request().object_pose.rotation @ [0, 0, 0.15] + [1.2, 0.1, 0.0],
+                       atol=1e-4)

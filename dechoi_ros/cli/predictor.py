@@ -33,6 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--data", type=Path, default=None)
     ev.add_argument("--samples", type=int, default=20)
     ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--threads", type=int, default=1)
     ev.set_defaults(func=_eval)
 
     sh = verbs.add_parser("ship", help="copy trained weights into the package and write the model card")
@@ -84,6 +85,7 @@ def _eval(args: argparse.Namespace) -> int:
     from dechoi_ros.planning.predictor.social_stgcnn import SocialSTGCNN
     from dechoi_ros.planning.predictor.train import evaluate_split
 
+    torch.set_num_threads(args.threads)
     folder = args.weights or DEFAULT_WEIGHTS_DIR
     print(f"{'split':8s} {'ADE':>6s} {'FDE':>6s} {'ADE*':>6s} {'FDE*':>6s}  (* = all windows, min_peds 1)")
     for split in _splits(args.split):
@@ -117,7 +119,7 @@ def _report(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     rows = eth_ucy_table(args.weights or DEFAULT_WEIGHTS_DIR, args.data)
     scenes = scene_counterparts(range(args.scene_seeds)) if args.scene_seeds > 0 else None
-    bench = benchmark()
+    bench = [benchmark(threads=t) for t in (1, 2)]
     write_results(args.out, rows, bench, scenes, command="dechoi " + " ".join(sys.argv[1:]))
     print(json.dumps({"rows": rows, "scenes": scenes, "bench": bench}, indent=1))
     return 0
@@ -130,6 +132,5 @@ def _bench(args: argparse.Namespace) -> int:
 
     from dechoi_ros.planning.predictor.report import benchmark
 
-    torch.set_num_threads(args.threads)
-    print(json.dumps(benchmark(n_agents=args.agents, calls=args.calls), indent=1))
+    print(json.dumps(benchmark(n_agents=args.agents, calls=args.calls, threads=args.threads), indent=1))
     return 0

@@ -167,60 +167,95 @@ def render_dataset_sheet(data_dir: str | Path, out: str | Path, split: str = "tr
     return render_contact_sheet(items, out, frames)
 
 
+class _Camera:
+    """A fixed orthographic view (elevation/azimuth like matplotlib's) fitted to the scene bounds."""
+
+    def __init__(self, points: np.ndarray, size: int, elev: float = 25.0, azim: float = -60.0, pad: float = 0.15):
+        e, a = np.radians(elev), np.radians(azim)
+        # camera axes: right, up (screen), towards the viewer
+        self.right = np.array([-np.sin(a), np.cos(a), 0.0])
+        self.up = np.array([-np.sin(e) * np.cos(a), -np.sin(e) * np.sin(a), np.cos(e)])
+        self.back = np.cross(self.right, self.up)
+        uv = np.stack([points @ self.right, points @ self.up], -1)
+        lo, hi = uv.min(0), uv.max(0)
+        span = float(max(hi - lo)) * (1 + 2 * pad) + 1e-6
+        self.center = (lo + hi) / 2
+        self.scale = size / span
+        self.size = size
+
+    def project(self, p: np.ndarray) -> np.ndarray:
+        uv = np.stack([p @ self.right, p @ self.up], -1) - self.center
+        return np.stack([self.size / 2 + uv[..., 0] * self.scale, self.size / 2 - uv[..., 1] * self.scale], -1)
+
+    def depth(self, p: np.ndarray) -> np.ndarray:
+        return p @ self.back
+
+
 def render_motion_gif(joints: np.ndarray, obj_vertices: np.ndarray | None, out: str | Path,
                       paths: dict[str, np.ndarray] | None = None, contact: np.ndarray | None = None,
-                      faces: np.ndarray | None = None, fps: int = 30, step: int = 1, title: str | None = None) -> Path:
+                      faces: np.ndarray | None = None, fps: int = 30, step: int = 1, title: str | None = None,
+                      size: int = 420) -> Path:
     """An animated GIF of a motion (T, 24, 3) with the object (T, N, 3) and optional paths (name -> (T, 3)).
 
-    Artists are created once and updated per frame, so ~100 frames take a few seconds.
+    Drawn with PIL on a fixed orthographic camera (painter's order for the object
+    triangles), so ~100 frames take about a second; contact frames are red.
     """
     import imageio.v2 as imageio
+    from PIL import Image, ImageDraw
 
-    plt, Poly3DCollection = _mpl()
     joints = np.asarray(joints, np.float64)
     T = len(joints)
-    frames = list(range(0, T, max(1, step)))
-    fig = plt.figure(figsize=(4.8, 4.8), dpi=80)
-    ax = fig.add_subplot(projection="3d")
     pts = [joints.reshape(-1, 3)]
     if obj_vertices is not None:
         obj_vertices = np.asarray(obj_vertices, np.float64)
-        pts.append(obj_vertices.reshape(-1, 3)[:: max(1, obj_vertices.shape[1] // 50)])
+        pts.append(obj_vertices[:, :: max(1, obj_vertices.shape[1] // 200)].reshape(-1, 3))
     pts = np.concatenate(pts)
-    _floor(ax, pts)
-    for name, path in (paths or {}).items():
-        path = np.asarray(path)
-        ax.plot(path[:, 0], path[:, 1], np.maximum(path[:, 2] * 0, 0.003), lw=1.2, label=name)
-    if paths:
-        ax.legend(loc="upper left", fontsize=7)
-    lines = [ax.plot([], [], [], color=BONE_COLOR, lw=2.0)[0] for _ in range(23)]
-    obj_art = None
-    tri_faces = _subsample_faces(faces, 300) if faces is not None else None
-    sub = None if obj_vertices is None else obj_vertices[:, :: max(1, obj_vertices.shape[1] // 400)]
-    _set_equal(ax, pts)
-    ax.view_init(elev=22, azim=-60)
-    ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
+    lo, hi = pts.min(0) - 0.3, pts.max(0) + 0.3
+    floor = np.array([[lo[0], lo[1], 0], [hi[0], lo[1], 0], [hi[0], hi[1], 0], [lo[0], hi[1], 0]])
+    cam = _Camera(np.concatenate([pts, floor]), size)
+    base = Image.new("RGB", (size, size), (250, 250, 250))
+    draw = ImageDraw.Draw(base)
+    draw.polygon([tuple(p) for p in cam.project(floor)], fill=(222, 222, 222))
+    for x in np.arange(np.floor(lo[0]), hi[0], 0.5):
+        draw.line([tuple(p) for p in cam.project(np.array([[x, lo[1], 0], [x, hi[1], 0]]))], fill=(205, 205, 205))
+    for y in np.arange(np.floor(lo[1]), hi[1], 0.5):
+        draw.line([tuple(p) for p in cam.project(np.array([[lo[0], y, 0], [hi[0], y, 0]]))], fill=(205, 205, 205))
+    palette = [(60, 60, 60), (200, 120, 20), (30, 140, 60), (120, 60, 160)]
+    for k, (name, path) in enumerate((paths or {}).items()):
+        path = np.asarray(path, np.float64).copy()
+        path[:, 2] = 0.0
+        draw.line([tuple(p) for p in cam.project(path)], fill=palette[k % len(palette)], width=2)
+        draw.text((6, 6 + 12 * k), name, fill=palette[k % len(palette)])
     if title:
-        ax.set_title("\n".join(textwrap.wrap(title, 50)), fontsize=8)
+        draw.text((6, size - 16), textwrap.shorten(title, 70), fill=(20, 20, 20))
+    tri = _subsample_faces(faces, 600) if faces is not None else None
+    parents = np.array(PARENTS[1:])
     images = []
-    for t in frames:
-        color = CONTACT_COLOR if contact is not None and bool(contact[t]) else BONE_COLOR
-        for line, seg in zip(lines, _bones(joints[t])):
-            line.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
-            line.set_color(color)
+    for t in range(0, T, max(1, step)):
+        img = base.copy()
+        d = ImageDraw.Draw(img)
         if obj_vertices is not None:
-            if obj_art is not None:
-                obj_art.remove()
-            if tri_faces is not None:
-                obj_art = Poly3DCollection(obj_vertices[t][tri_faces], facecolor=OBJECT_COLOR, edgecolor="none",
-                                           alpha=0.45)
-                ax.add_collection3d(obj_art)
+            v = obj_vertices[t]
+            if tri is not None:
+                tv = v[tri]
+                order = np.argsort(cam.depth(tv.mean(1)))
+                uv = cam.project(tv)
+                normals = np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0])
+                shade = np.abs(normals @ cam.back) / np.maximum(np.linalg.norm(normals, axis=1), 1e-12)
+                for i in order:
+                    c = int(150 + 90 * shade[i])
+                    d.polygon([tuple(p) for p in uv[i]], fill=(c, int(c * 0.72), 60))
             else:
-                obj_art = ax.scatter(sub[t, :, 0], sub[t, :, 1], sub[t, :, 2], s=2, color=OBJECT_COLOR)
-        fig.canvas.draw()
-        buf = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-        images.append(buf)
-    plt.close(fig)
+                for p in cam.project(v[:: max(1, len(v) // 400)]):
+                    d.point(tuple(p), fill=(224, 160, 64))
+        color = (209, 52, 43) if contact is not None and bool(contact[t]) else (43, 93, 156)
+        uv = cam.project(joints[t])
+        for j, par in zip(range(1, 24), parents):
+            d.line([tuple(uv[par]), tuple(uv[j])], fill=color, width=3)
+        for j in (22, 23):
+            x, y = uv[j]
+            d.ellipse([x - 3, y - 3, x + 3, y + 3], fill=color)
+        images.append(np.asarray(img))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     imageio.mimsave(out, images, duration=1000.0 * max(1, step) / fps, loop=0)

@@ -119,8 +119,22 @@ def scene_counterparts(seeds: range, weights: str | Path | None = None, stride: 
     return out
 
 
-def benchmark(weights: str | Path | None = None, n_agents: int = 5, calls: int = 200) -> dict[str, float]:
-    """Median and p95 wall time (ms) of one ``predict`` call for ``n_agents`` counterparts."""
+def benchmark(weights: str | Path | None = None, n_agents: int = 5, calls: int = 200,
+              threads: int | None = None) -> dict[str, float]:
+    """Median and p95 wall time (ms) of one ``predict`` call for ``n_agents`` counterparts.
+
+    ``threads`` sets torch's intra-op threads for the measurement only.
+    """
+    before = torch.get_num_threads()
+    if threads is not None:
+        torch.set_num_threads(threads)
+    try:
+        return _benchmark(weights, n_agents, calls)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _benchmark(weights: str | Path | None, n_agents: int, calls: int) -> dict[str, float]:
     pred = SocialSTGCNNPredictor(weights)
     rng = np.random.default_rng(0)
     hists = [np.cumsum(rng.normal(0.4, 0.05, size=(OBS_LEN, 2)), 0) + rng.uniform(-5, 5, 2)
@@ -170,7 +184,7 @@ def eth_ucy_table(weights_dir: Path = DEFAULT_WEIGHTS_DIR, root: Path | None = N
     return rows
 
 
-def write_results(stem: Path, rows: list[dict], bench: dict | None = None,
+def write_results(stem: Path, rows: list[dict], bench: list[dict] | None = None,
                   scenes: dict | None = None, command: str = "") -> None:
     """``<stem>.csv`` (one row per split) and ``<stem>.md`` (the table next to the paper's)."""
     stem = Path(stem)
@@ -211,10 +225,14 @@ def write_results(stem: Path, rows: list[dict], bench: dict | None = None,
         md.append("")
     if bench:
         md += ["## Speed", "",
-               f"One call for {bench['agents']} counterparts, {bench['calls']} calls, "
-               f"{bench['threads']} torch thread(s), shared 2-core CPU:", "",
-               f"- predict: median {bench['predict_median_ms']:.2f} ms, p95 {bench['predict_p95_ms']:.2f} ms",
-               f"- predict_gaussian: median {bench['predict_gaussian_median_ms']:.2f} ms, "
-               f"p95 {bench['predict_gaussian_p95_ms']:.2f} ms", ""]
+               f"One call for {bench[0]['agents']} counterparts, {bench[0]['calls']} calls, on this shared",
+               "2-core CPU while other jobs ran (target: median under 5 ms):", "",
+               "| torch threads | predict median (ms) | predict p95 (ms) | predict_gaussian median (ms) | p95 (ms) |",
+               "|---|---|---|---|---|"]
+        for b in bench:
+            md.append(f"| {b['threads']} | {b['predict_median_ms']:.2f} | {b['predict_p95_ms']:.2f} | "
+                      f"{b['predict_gaussian_median_ms']:.2f} | {b['predict_gaussian_p95_ms']:.2f} |")
+        md += ["", "The graphs are tiny: a second intra-op thread only adds waiting on a busy CPU, so a",
+               "process that runs the predictor should call `torch.set_num_threads(1)`.", ""]
     md += ["## Reproduce", "", f"```\n{command or 'dechoi predictor report'}\n```", ""]
     stem.with_suffix(".md").write_text("\n".join(md))
