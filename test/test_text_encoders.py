@@ -106,7 +106,7 @@ def test_memory_cache_is_bounded():
 
 
 def test_shared_instances_and_unknown_name():
-    assert get_text_encoder("minilm") is get_text_encoder("minilm")
+    assert get_text_encoder("minilm") is get_text_encoder("minilm", device="cpu")
     with pytest.raises(DechoiError, match="bogus"):
         get_text_encoder("bogus")
 

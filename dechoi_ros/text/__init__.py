@@ -38,6 +38,7 @@ def get_text_encoder(name: str = DEFAULT_ENCODER, shared: bool = True, **kwargs:
     With ``shared=True`` (default) one instance per (name, kwargs) is reused in
     the process, so models, datasets and the API share weights and cache.
     """
+    kwargs.setdefault("device", "cpu")  # so get_text_encoder(n) and get_text_encoder(n, device="cpu") share
     try:
         key = (name, tuple(sorted((k, str(v)) for k, v in kwargs.items())))
     except TypeError:

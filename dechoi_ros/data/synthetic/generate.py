@@ -23,7 +23,7 @@ from dechoi_ros.errors import DechoiError
 #: Training variations per object (the mesh pool written to captured_objects).
 VARIANTS_PER_OBJECT = 12
 MAX_ATTEMPTS = 8
-GENERATOR_VERSION = "synth-1"
+GENERATOR_VERSION = "synth-2"
 
 
 def sample_specs(n: int, seed: int, style: str = "train", subjects: tuple[int, ...] | None = None,
@@ -94,25 +94,41 @@ def _run_one(spec: SequenceSpec) -> dict:
     return generate_checked(spec)
 
 
-def generate_records(specs: list[SequenceSpec], workers: int = 1, progress: bool = True) -> list[dict]:
-    """Generate all specs (in spec order) with ``workers`` processes."""
+def generate_records(specs: list[SequenceSpec], workers: int = 1, progress: bool = True,
+                     target: int | None = None) -> list[dict]:
+    """Generate specs in spec order with ``workers`` processes.
+
+    With ``target``, stop once that many sequences passed the checks (the first
+    ``target`` successes in index order, so the result does not depend on workers).
+    """
     from tqdm import tqdm
 
-    bar = tqdm(total=len(specs), desc="synth", unit="seq", disable=not progress)
-    results = []
+    goal = target or len(specs)
+    bar = tqdm(total=goal, desc="synth", unit="seq", disable=not progress)
+    results, written = [], 0
+
+    def take(res: dict) -> bool:
+        nonlocal written
+        results.append(res)
+        if res["record"] is not None:
+            written += 1
+            bar.update()
+        return target is not None and written >= target
+
     if workers <= 1:
         _worker_init()
         for spec in specs:
-            results.append(_run_one(spec))
-            bar.update()
+            if take(_run_one(spec)):
+                break
     else:
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
         with ctx.Pool(workers, initializer=_worker_init) as pool:
             for res in pool.imap(_run_one, specs, chunksize=2):
-                results.append(res)
-                bar.update()
+                if take(res):
+                    pool.terminate()
+                    break
     bar.close()
     return results
 
@@ -125,10 +141,13 @@ def synthesize_dataset(out_dir: str | Path, n: int, seed: int, workers: int = 1,
 
     out_dir = Path(out_dir)
     t0 = time.time()
-    specs = sample_specs(n, seed, style, subjects=subjects, families=families)
-    results = generate_records(specs, workers, progress)
+    # A few spare specs replace the sequences that fail their checks, so n are written.
+    spare = 0 if families else int(np.ceil(0.15 * n)) + 2
+    specs = sample_specs(n + spare, seed, style, subjects=subjects, families=families)
+    results = generate_records(specs, workers, progress, target=None if families else n)
     records = [r["record"] for r in results if r["record"] is not None]
     dropped = [specs[r["index"]].seq_name for r in results if r["record"] is None]
+    specs = specs[:len(results)]
     by_stem = {}
     for spec, r in zip(specs, results):
         if r["record"] is not None:
