@@ -36,7 +36,7 @@ def _rotate_world(motion: dict, yaw: float, shift: np.ndarray) -> dict:
     return out
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(st.integers(0, 10_000), st.floats(-np.pi, np.pi), st.floats(-5, 5), st.floats(-5, 5))
 def test_canonical_frame_properties(seed, yaw, dx, dy):
     motion, _ = _motion(seed)

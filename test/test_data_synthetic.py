@@ -68,8 +68,11 @@ def test_deterministic_by_seed_and_workers():
         np.testing.assert_array_equal(a[key], b[key])
     serial = generate_records(specs, workers=1, progress=False)
     parallel = generate_records(specs, workers=2, progress=False)
+    assert any(r["record"] is not None for r in serial)
     for s, p in zip(serial, parallel):
-        np.testing.assert_array_equal(s["record"]["pose_body"], p["record"]["pose_body"])
+        assert s["attempts"] == p["attempts"]
+        if s["record"] is not None:
+            np.testing.assert_array_equal(s["record"]["pose_body"], p["record"]["pose_body"])
     other = generate_sequence(sample_specs(1, seed=5, families=("push",), subjects=SUBJECTS)[0]).record
     assert other["trans"].shape != a["trans"].shape or not np.allclose(other["trans"], a["trans"])
 

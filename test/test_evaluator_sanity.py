@@ -42,7 +42,8 @@ def test_shuffled_texts_drop_r_precision_to_chance(figures):
 
 
 def test_real_halves_are_close_and_time_shuffled_motion_is_far(figures):
-    assert figures["fid_half_vs_half"] < 0.25 * figures["fid_real_vs_time_shuffled"]
+    # 18 vs 18 windows: both figures carry the same small-sample bias, the gap is the motion's order
+    assert figures["fid_half_vs_half"] < 0.6 * figures["fid_half_vs_time_shuffled_half"]
 
 
 def test_time_shuffling_keeps_the_poses():
@@ -70,4 +71,4 @@ def test_full_test_split(model):
     fig = evaluator_sanity(model, EvaluatorWindows.from_data_dir(DATA, "test", "first"))
     assert fig["r_precision"] >= 0.7
     assert fig["r_precision_shuffled_text"] < CHANCE_R_PRECISION + 0.1
-    assert fig["fid_half_vs_half"] < 0.25 * fig["fid_real_vs_time_shuffled"]
+    assert fig["fid_half_vs_half"] < 0.5 * fig["fid_half_vs_time_shuffled_half"]

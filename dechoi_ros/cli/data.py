@@ -38,7 +38,7 @@ def register(subparsers) -> None:
     render.add_argument("--out", required=True, help="PNG path")
     render.add_argument("--split", default="train", choices=("train", "test"))
     render.add_argument("--count", type=int, default=6, help="number of sequences (different families first)")
-    render.add_argument("--frames", type=int, default=5, help="poses drawn per sequence")
+    render.add_argument("--frames", type=int, default=5, help="poses drawn per sequence (1: the middle of the hand contact)")
     render.set_defaults(func=_render)
     parser.set_defaults(func=lambda args: parser.print_help() or 1)
 

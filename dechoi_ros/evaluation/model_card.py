@@ -57,8 +57,9 @@ def write_model_card(cfg: EvaluatorTrainConfig, summary: dict[str, Any], sanity:
 {chr(10).join(sanity_lines)}
 
 R-precision is top-3 in shuffled batches of 32 (mean of 10 shufflings; chance 3/32). FID half-vs-half is
-between two random halves of the real test windows; FID vs time-shuffled compares the real windows with
-the same windows whose frames are permuted in time.
+between two random halves of the real test windows (mean of 10 splits); half-vs-time-shuffled-half is one
+half against the other half with its frames permuted in time (same sample sizes); real-vs-time-shuffled
+compares all real windows with all of them time-permuted. Features are unit vectors (DIV <= 2).
 
 ## Training log
 

@@ -3,8 +3,9 @@
 * R-precision (top-3, batches of 32) of matched motion-text pairs: well above
   chance (3/32 = 0.094); it should be at least 0.7 on the test subjects.
 * The same with the texts shuffled among the motions: back to chance.
-* FID between two random halves of the real data (mean over splits): near 0, far below FID of the
-  real data against the same motions with their frames shuffled in time.
+* FID between two random halves of the real data (mean over splits): near 0, well below the FID of
+  one half against the other half's motions with their frames shuffled in time (same sample sizes,
+  so the same small-sample bias), and below FID(real, time-shuffled real).
 """
 from __future__ import annotations
 
@@ -42,17 +43,20 @@ def evaluator_sanity(model: MotionTextEvaluator, windows: EvaluatorWindows, text
     text = embed_texts(model, windows.texts, text_encoder, bank)
     rng = np.random.default_rng(seed)
     shuffled_text = text[rng.permutation(len(text))]
-    halves = []
+    shuffled_time = embed_motions(model, time_shuffled(windows.joints, seed))
+    halves, shuffled_halves = [], []
     for _ in range(repeats):  # mean over random splits: one split of a small set is noisy
         order = rng.permutation(len(motion))
-        halves.append(fid(motion[order[: len(order) // 2]], motion[order[len(order) // 2:]]))
-    shuffled_time = embed_motions(model, time_shuffled(windows.joints, seed))
+        a, b = order[: len(order) // 2], order[len(order) // 2:]
+        halves.append(fid(motion[a], motion[b]))
+        shuffled_halves.append(fid(motion[a], shuffled_time[b]))  # same sample sizes: same small-sample bias
     return {
         "windows": len(windows),
         "chance_r_precision": CHANCE_R_PRECISION,
         "r_precision": mean_r_precision(text, motion, repeats, seed),
         "r_precision_shuffled_text": mean_r_precision(shuffled_text, motion, repeats, seed),
         "fid_half_vs_half": float(np.mean(halves)),
+        "fid_half_vs_time_shuffled_half": float(np.mean(shuffled_halves)),
         "fid_real_vs_time_shuffled": fid(motion, shuffled_time),
         "diversity_real": diversity(motion, seed=seed),
     }

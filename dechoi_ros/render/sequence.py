@@ -66,8 +66,14 @@ def draw_sequence(ax, joints: np.ndarray, obj_vertices: np.ndarray | None = None
     """Draw a strobe of ``frames`` poses (evenly spaced, fading in) with the object and paths."""
     _, Poly3DCollection = _mpl()
     T = len(joints)
-    idx = list(np.linspace(0, T - 1, frames).round().astype(int)) if isinstance(frames, int) else list(frames)
-    all_pts = [joints.reshape(-1, 3)]
+    if isinstance(frames, int) and frames == 1 and contact is not None and np.any(contact):
+        held = np.flatnonzero(contact)
+        idx = [int(held[len(held) // 2])]  # a single pose: show the middle of the contact
+    elif isinstance(frames, int):
+        idx = list(np.linspace(0, T - 1, frames).round().astype(int))
+    else:
+        idx = list(frames)
+    all_pts = [joints[idx].reshape(-1, 3) if len(idx) == 1 else joints.reshape(-1, 3)]
     if obj_vertices is not None:
         all_pts.append(obj_vertices[idx].reshape(-1, 3))
     pts = np.concatenate(all_pts)

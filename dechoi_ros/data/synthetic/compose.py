@@ -162,7 +162,7 @@ def pelvis_heights(body: SubjectBody, desired: np.ndarray, pelvis_xy: np.ndarray
         vert = np.sqrt(np.maximum(length ** 2 - horiz ** 2, 0.0))
         bound = np.minimum(bound, ankles[:, side, 2] + vert - hip_off[:, 2])
     z = np.minimum(desired, bound)
-    z = gaussian_filter1d(minimum_filter1d(z, 5), 1.5)
+    z = gaussian_filter1d(minimum_filter1d(z, 9), 2.0)
     return np.minimum(z, bound)
 
 
@@ -218,9 +218,13 @@ def animate(spec: SequenceSpec, body: SubjectBody, mesh, tl: Timeline, rng: np.r
             # Fingers continue the arm (shoulder -> hand) bent a little forward-down, so the
             # wrist sits between shoulder and hand and the arm does not over-reach.
             along = normalize(grasp_pts[:, s] - sh_world[:, s])
-            fingers = 0.7 * along + 0.3 * (fw - 0.4 * up)
-            fingers = fingers - np.sum(fingers * palm, -1, keepdims=True) * palm
-            fingers = np.where(np.linalg.norm(fingers, axis=-1, keepdims=True) < 0.2, up, fingers)
+
+            def perp(v):
+                return v - np.sum(v * palm, -1, keepdims=True) * palm
+
+            # Sum of parts perpendicular to the palm: up and forward are never both parallel to it,
+            # so the finger direction never degenerates (no discrete switch, no wrist flip).
+            fingers = perp(along) + 0.5 * perp(np.broadcast_to(up, along.shape)) + 0.3 * perp(fw)
             grasp_rot = hand_rotation(body, s, normalize(fingers), palm)
             wrist[:, s] = slerp_matrices(idle_rot, grasp_rot, weight)
         else:

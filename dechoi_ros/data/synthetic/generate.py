@@ -26,6 +26,13 @@ MAX_ATTEMPTS = 8
 GENERATOR_VERSION = "synth-2"
 
 
+def _reason(failure: str) -> str:
+    """The check name of one failure message (``acceleration=...`` -> ``acceleration``)."""
+    if failure.startswith("error"):
+        return "too_long" if "exceeds" in failure else "error"
+    return failure.split("=")[0]
+
+
 def sample_specs(n: int, seed: int, style: str = "train", subjects: tuple[int, ...] | None = None,
                  families: tuple[str, ...] | None = None) -> list[SequenceSpec]:
     """``n`` sequence specs: family by the real proportions, a compatible object, a subject, a phrasing."""
@@ -157,7 +164,8 @@ def synthesize_dataset(out_dir: str | Path, n: int, seed: int, workers: int = 1,
     wall = time.time() - t0
     regenerated = sum(1 for r in results if r["attempts"] > 1 and r["record"] is not None)
     failed_attempts = sum(len(r["failures"]) for r in results)
-    reasons = Counter(f.split(": ", 1)[1].split("=")[0] for r in results for f in r["failures"] if ": " in f)
+    reasons = Counter(_reason(part) for r in results for f in r["failures"] if ": " in f
+                      for part in f.split(": ", 1)[1].split("; "))
     metrics = defaultdict(list)
     for r in results:
         for k, v in r["metrics"].items():

@@ -57,7 +57,7 @@ def compute_grasp(scene: Scene, tl: Timeline, mode: str, grasp_z: float) -> Gras
     lo_f, _ = extent_along(scene.mesh, tl.obj_rot, fw)
     if mode == "sides":
         # hold the sides a little towards the near half (people do not reach across the object)
-        shift = fw * (0.3 * lo_f + rng.uniform(-0.03, 0.03))
+        shift = fw * (0.4 * lo_f + rng.uniform(-0.03, 0.03))
         q = np.stack([c + left * 1.5 + shift + up * grasp_z, c - left * 1.5 + shift + up * grasp_z])
     elif mode == "near":
         q = np.stack([c - fw * 1.5 + left * spread + up * grasp_z, c - fw * 1.5 - left * spread + up * grasp_z])
@@ -102,7 +102,7 @@ def approach(scene: Scene, tl: Timeline, standoff: float, speed: float | None = 
 
 def standoff_for(scene: Scene, grasp_z: float, base: float) -> float:
     """Further away for low grasps, so the knees of a squat stay clear of the object."""
-    return base + 0.12 * float(np.clip(1.0 - grasp_z / 0.7, 0.0, 1.0))
+    return base + 0.04 + 0.12 * float(np.clip(1.0 - grasp_z / 0.7, 0.0, 1.0))
 
 
 def pick_grasp_z(scene: Scene, lo_frac: float = 0.0, hi_frac: float = 1.0) -> float:
