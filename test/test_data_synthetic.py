@@ -109,6 +109,8 @@ def test_checks_fail_on_sliding_feet(good):
     assert "foot_skate" in _failures(bad, mesh, feet)
     hover = {**rec, "trans": rec["trans"] + np.array([0, 0, 0.1])}
     assert "foot_hover" in _failures(hover, mesh, feet)
+    sunk = {**rec, "trans": rec["trans"] - np.array([0, 0, 0.2])}
+    assert "body_below" in _failures(sunk, mesh, feet)
 
 
 def test_checks_fail_on_hands_off_the_object(good):

@@ -51,6 +51,8 @@ def register(subparsers) -> None:
         tab.add_argument("--seeds", help="comma-separated seeds")
         tab.add_argument("--limit", type=int, help="first N windows only")
         tab.add_argument("--out-dir", dest="out_dir", help="where the Markdown/CSV/plots go")
+        tab.add_argument("--name", help="file stem of the outputs (default: the config's name)")
+        tab.add_argument("--title", help="table title (default: the config's)")
         tab.set_defaults(func=_table, table=name)
     parser.set_defaults(func=lambda args: parser.print_help() or 1)
 
@@ -94,7 +96,8 @@ def _table(args: argparse.Namespace) -> int:
     cfg = TableConfig.from_yaml(Path(args.config) if args.config else None, data_dir=args.data,
                                 checkpoints=args.checkpoints, tg=args.tg, ag=args.ag, chois=args.chois, evaluator=args.evaluator,
                                 methods=split(args.methods), sampler=args.sampler, steps=args.steps,
-                                seeds=split(args.seeds, int), limit=args.limit, out_dir=args.out_dir)
+                                seeds=split(args.seeds, int), limit=args.limit, out_dir=args.out_dir,
+                                name=args.name, title=args.title)
     result = run_table(cfg)
     print(Path(result.paths["markdown"]).read_text())
     for kind, path in result.paths.items():

@@ -160,11 +160,11 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
     body_model = BodyModel.load(cfg.body_model or None)
     body = SparseSkinning(body_model)
     hand_index = body_model.vertex_sets["hands"]
-    text_emb = embed_texts(evaluator, windows.text, gens.encoder())
+    text_emb = embed_texts(evaluator, windows.text)  # the evaluator reads MiniLM, whatever the generators use
 
     rows, notes, per_seq, timings = [], [], {}, {}
     gt_emb = None
-    total = sum(len(windows) * (1 if m == "gt" else len(cfg.seeds)) for m in cfg.methods
+    total = sum(len(windows) * (1 if m == "gt" else len(cfg.seeds)) for m in set(cfg.methods) | {"gt"}
                 if gens.missing_reason(m) is None)
     bar = tqdm(total=2 * total, desc=cfg.name, unit="window", disable=not progress)
     for method in ["gt"] + [m for m in cfg.methods if m != "gt"]:

@@ -6,7 +6,8 @@ Each check measures something a person doing the task would satisfy:
 - ``foot_skate``: feet at floor level barely slide (mean horizontal speed of an
   ankle/toe joint while it is within 2.5 cm of its standing height).
 - ``foot_floor``: in every frame the lower foot touches the floor (joint heights
-  match the standing foot geometry within a few cm), and no foot goes below it.
+  match the standing foot geometry within a few cm), no foot goes below it, and
+  no joint at all is under the floor.
 - ``hands``: in contact frames both hand joints are within 5 cm of the surface.
 - ``object_support``: the object never goes below the floor and, when not held,
   rests on it.
@@ -28,6 +29,7 @@ THRESHOLDS = {
     "foot_skate": 0.06,        # m/s, mean over floor-level frames
     "foot_hover": 0.035,       # m, the lower foot above its standing height
     "foot_below": 0.03,        # m
+    "body_below": 0.0,         # m, any joint below the floor
     "hand_distance": 0.05,     # m
     "object_below": 0.01,      # m
     "object_float": 0.015,     # m, lowest point of an unheld object above the floor
@@ -120,6 +122,11 @@ def check_sequence(record: dict, mesh, joints: np.ndarray | None = None,
         res.fail("foot_hover", hover, th["foot_hover"], f" at frame {int(lower.argmax())}")
     if below > th["foot_below"]:
         res.fail("foot_below", below, th["foot_below"])
+    # No part of the skeleton under the floor (knees of a too-deep squat, a sitting pelvis).
+    body_below = float(max(0.0, -J[..., 2].min()))
+    res.metrics["body_below"] = body_below
+    if body_below > th["body_below"]:
+        res.fail("body_below", body_below, th["body_below"], f" joint {int(J[..., 2].min(0).argmin())}")
     # Object pose and support.
     R = np.asarray(record["obj_rot"], np.float64)
     p = np.asarray(record["obj_trans"], np.float64).reshape(-1, 3)

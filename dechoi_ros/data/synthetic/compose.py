@@ -25,7 +25,7 @@ from dechoi_ros.data.synthetic.timeline import Timeline
 MIN_FRAMES = 120
 MAX_FRAMES = 330
 LEAN_GRID = np.linspace(-0.1, 1.1, 25)
-SQUAT_GRID = np.linspace(0.0, 0.6, 25)
+SQUAT_GRID = np.linspace(0.0, 0.45, 19)
 
 
 @dataclass(frozen=True)
@@ -222,9 +222,10 @@ def animate(spec: SequenceSpec, body: SubjectBody, mesh, tl: Timeline, rng: np.r
             def perp(v):
                 return v - np.sum(v * palm, -1, keepdims=True) * palm
 
-            # Sum of parts perpendicular to the palm: up and forward are never both parallel to it,
-            # so the finger direction never degenerates (no discrete switch, no wrist flip).
-            fingers = perp(along) + 0.5 * perp(np.broadcast_to(up, along.shape)) + 0.3 * perp(fw)
+            # Mostly along the arm, a little forward-down (close to the idle hand, so the idle->grasp
+            # interpolation stays far from a half turn); the forward-down nudge keeps it defined when
+            # the arm points straight into the surface (pushing).
+            fingers = perp(0.7 * along + 0.3 * (fw - 0.4 * up)) + 0.15 * perp(fw - up)
             grasp_rot = hand_rotation(body, s, normalize(fingers), palm)
             wrist[:, s] = slerp_matrices(idle_rot, grasp_rot, weight)
         else:

@@ -67,6 +67,8 @@ class Timeline:
     grasp: Grasp | None = None
     weight: float = 0.0
     phases: list = field(default_factory=list)
+    slide: tuple | None = None        # (t_impact, direction, distance, spin, frames) of a kicked object
+    slide_end: int = 0
 
     # ------------------------------------------------------------------ state
     @property
@@ -208,11 +210,11 @@ class Timeline:
     def slide_from(self, t_imp: int, direction, distance: float, spin: float) -> None:
         v0 = np.sqrt(2 * 3.0 * distance)  # friction-like deceleration of 3 m/s^2
         stop = int(np.ceil(v0 / 3.0 * 30))
-        self._pending_slide = (t_imp, np.asarray(direction, float), distance, spin, stop)
+        self.slide = (t_imp, np.asarray(direction, float), distance, spin, stop)
         self._apply_slide()
 
     def _apply_slide(self) -> None:
-        t_imp, direction, distance, spin, stop = self._pending_slide
+        t_imp, direction, distance, spin, stop = self.slide
         base_pos = self.frames_obj_pos[t_imp - 1 if t_imp > 0 else 0].copy()
         base_rot = self.frames_obj_rot[t_imp - 1 if t_imp > 0 else 0].copy()
         for t in range(t_imp, self.length):
@@ -222,11 +224,11 @@ class Timeline:
             self.frames_obj_rot[t] = rot_z(spin * frac) @ base_rot
         self.obj_pos = np.array(self.frames_obj_pos[-1])
         self.obj_rot = np.array(self.frames_obj_rot[-1])
-        self._slide_end = t_imp + stop
+        self.slide_end = t_imp + stop
 
     def finish_slide(self) -> None:
         """Stand until a kicked object has stopped sliding."""
-        end = getattr(self, "_slide_end", 0)
+        end = self.slide_end
         if end > self.length:
             self.stand(end - self.length, "watch")
             self._apply_slide()
