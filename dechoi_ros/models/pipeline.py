@@ -27,8 +27,10 @@ from dechoi_ros.settings import ASSETS_DIR
 from dechoi_ros.training.checkpoint import WEIGHTS_FORMAT, float_state_dict, load_checkpoint
 
 CHECKPOINT_DIR = ASSETS_DIR / "checkpoints"
-#: Sampler and steps used when the caller names none (chosen by measurement, docs/results/speed.md).
+#: Sampler used when the caller names none; its step count comes from ``sampler.json`` beside the
+#: checkpoints (written by the sampler study, :mod:`dechoi_ros.models.speed`) or DEFAULT_STEPS.
 DEFAULT_SAMPLER = "dpm"
+SAMPLER_FILE = "sampler.json"
 
 
 def load_generator(path: str | Path, device: str | torch.device = "cpu") -> tuple[Generator, dict[str, Any]]:
@@ -49,6 +51,7 @@ class DecHOIPipeline:
         self.device = torch.device(device)
         self.text_encoder = text_encoder
         self.meta = dict(meta or {})
+        self.default_sampler, self.default_steps = DEFAULT_SAMPLER, None
 
     @classmethod
     def from_pretrained(cls, directory: str | Path | None = None, device: str | torch.device = "cpu",
@@ -70,7 +73,14 @@ class DecHOIPipeline:
             if gen.denoiser.config.text_dim != text_encoder.dim:
                 raise DechoiError(f"{directory}: checkpoints expect {gen.denoiser.config.text_dim}-d text features, "
                                   f"encoder {text_encoder!r} gives {text_encoder.dim}")
-        return cls(tg, ag, text_encoder, {"tg": tg_meta, "ag": ag_meta}, device)
+        pipe = cls(tg, ag, text_encoder, {"tg": tg_meta, "ag": ag_meta}, device)
+        choice = directory / SAMPLER_FILE
+        if choice.is_file():
+            import json
+            data = json.loads(choice.read_text())
+            pipe.default_sampler, pipe.default_steps = str(data["sampler"]), int(data["steps"])
+            pipe.meta["sampler"] = data
+        return pipe
 
     # ---------------------------------------------------------------- units
     def normalize(self, features_metric: torch.Tensor) -> torch.Tensor:
@@ -103,7 +113,7 @@ class DecHOIPipeline:
         return b
 
     @torch.no_grad()
-    def generate(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str = DEFAULT_SAMPLER,
+    def generate(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str | None = None,
                  steps: int | None = None, seed: int = 0, trajectories=None, goal_in_metres: bool = False,
                  num_frames: int = WINDOW, text_features=None, ag_x0_hook: Callable | None = None,
                  progress: bool = False) -> dict[str, torch.Tensor]:
@@ -114,7 +124,8 @@ class DecHOIPipeline:
             goal_xyz: (B, 3) goal object centroid at the last frame, normalised (or metres with
                 ``goal_in_metres=True``).
             bps: (B, 1024, 3) object BPS. texts: B instructions (or ``text_features`` precomputed).
-            sampler, steps: ``ddpm`` / ``ddim`` / ``dpm`` and its number of steps (default per sampler).
+            sampler, steps: ``ddpm`` / ``ddim`` / ``dpm`` and its number of steps; by default the
+                measured choice of ``sampler.json`` beside the checkpoints (else dpm, 20 steps).
             seed: seeds one ``torch.Generator`` used by both samplers: same inputs, same output.
             trajectories: optional (B, T, 6) normalised object-centroid + root paths; then the TG is
                 skipped (ground-truth "oracle" paths or linear paths for the Lin-OMOMO baseline).
@@ -139,6 +150,8 @@ class DecHOIPipeline:
             text_features = self.text_encoder.encode(texts)
         text_features = text_features.to(dev)
         gen = torch.Generator(device=dev).manual_seed(int(seed))
+        if sampler is None:
+            sampler, steps = self.default_sampler, steps if steps is not None else self.default_steps
         steps = DEFAULT_STEPS[sampler] if steps is None and sampler in DEFAULT_STEPS else steps
 
         cond = torch.zeros(b, num_frames, FEATURE_DIM, device=dev)

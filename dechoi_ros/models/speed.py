@@ -76,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--samplers", default=",".join(f"{s}:{n}" for s, n in STUDY),
                     help="comma-separated sampler:steps rows (default: the full study)")
     ap.add_argument("--out", default="docs/results/speed.md")
+    ap.add_argument("--choice-out", help="write the chosen fast sampler here as JSON (e.g. CHECKPOINTS/sampler.json)")
     args = ap.parse_args(argv)
     study = [(item.split(":")[0], int(item.split(":")[1])) for item in args.samplers.split(",")]
     torch.set_num_threads(args.threads)
@@ -101,6 +102,14 @@ def main(argv: list[str] | None = None) -> int:
     oracle = quality(pipe, windows, "dpm", 20, trajectories=True)
     chosen = choose_fast_steps(results)
     write_report(args, results, chosen, oracle, pipe, n)
+    if chosen is not None and args.choice_out:
+        import json
+        ref = next(r for r in results if r["sampler"] == "ddpm")
+        Path(args.choice_out).write_text(json.dumps({
+            "sampler": chosen["sampler"], "steps": chosen["steps"], "median_s": round(chosen["median_s"], 4),
+            "F1": round(chosen["F1"], 4), "T_e_cm": round(chosen["T_e"], 3), "reference": f"ddpm-{ref['steps']}",
+            "reference_F1": round(ref["F1"], 4), "reference_median_s": round(ref["median_s"], 3),
+            "report": args.out}, indent=1) + "\n")
     return 0
 
 
