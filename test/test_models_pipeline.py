@@ -91,7 +91,11 @@ def test_from_pretrained_with_the_bundled_text_encoder(tmp_path):
         g.set_normalization(lo, hi)
         atomic_save(weights_payload(kind, g.config_dict(), g.state_dict(),
                                     {"train_config": {"text_encoder": "minilm"}}, half=True), tmp_path / f"{kind}.pt")
+    (tmp_path / "sampler.json").write_text('{"sampler": "ddim", "steps": 3}')
     pipe = DecHOIPipeline.from_pretrained(tmp_path)
+    assert (pipe.default_sampler, pipe.default_steps) == ("ddim", 3)  # the measured choice is the default
     f = data.features
-    out = pipe.generate(f[:, 0], f[:, -1, OBJ_POS], data.bps_table[:1], ["lift the box"], sampler="ddim", steps=3)
+    out = pipe.generate(f[:, 0], f[:, -1, OBJ_POS], data.bps_table[:1], ["lift the box"])
     assert out["features"].shape == (1, 120, 216) and torch.isfinite(out["features"]).all()
+    same = pipe.generate(f[:, 0], f[:, -1, OBJ_POS], data.bps_table[:1], ["lift the box"], sampler="ddim", steps=3)
+    assert torch.equal(out["features"], same["features"])

@@ -3,8 +3,8 @@
 * :data:`MAX_GOAL_DISTANCE` (the "goal out of reach" bound): the 99th
   percentile of the first-to-last-frame object-centroid xy displacement over
   training windows, rounded up to 10 cm. ``measure_synthetic_reach(200, seed=123)``
-  (200 generated training sequences, 828 stride-30 windows): p50 0.78 m,
-  p95 1.91 m, p99 2.19 m, max 2.74 m. A farther goal needs a long-sequence
+  (200 generated training sequences, 739 stride-30 windows): p50 0.79 m,
+  p95 1.84 m, p99 2.21 m, max 2.75 m. A farther goal needs a long-sequence
   plan (sub-goals, :mod:`dechoi_ros.synthesis.chain`).
 * :data:`STANDING_POSE` (the default human start): the rotation mean, per
   joint, of the first-frame ``pose_body`` of ``measure_standing_pose(40, seed=321)``
@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
-MAX_GOAL_DISTANCE = 2.2
+MAX_GOAL_DISTANCE = 2.3
 
 #: Axis-angle (21, 3) of joints 1-21 (SMPL-X order) of the mean training start pose.
 STANDING_POSE = np.array([
-    [-0.255, 0.042, 0.021], [-0.254, -0.043, -0.02], [0.01, 0.0, 0.0], [0.453, 0.007, 0.008],
-    [0.45, -0.007, -0.008], [0.01, 0.0, 0.0], [-0.209, 0.004, -0.024], [-0.208, -0.004, 0.023],
-    [0.01, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.204, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
-    [0.204, 0.0, 0.0], [0.395, 0.057, -1.339], [0.395, -0.057, 1.339], [0.0, -0.807, 0.0], [0.0, 0.806, 0.0],
+    [-0.258, 0.044, 0.022], [-0.258, -0.044, -0.022], [0.009, 0.0, 0.0], [0.461, 0.007, 0.007],
+    [0.459, -0.007, -0.007], [0.009, 0.0, 0.0], [-0.213, 0.004, -0.024], [-0.212, -0.004, 0.024],
+    [0.009, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.205, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+    [0.205, 0.0, 0.0], [0.399, 0.06, -1.339], [0.399, -0.06, 1.339], [0.0, -0.806, 0.0], [0.0, 0.806, 0.0],
     [-0.298, 0.273, -0.075], [-0.298, -0.273, 0.075],
 ])
 

@@ -35,7 +35,8 @@ def loss_table(history: list[dict[str, Any]], every: int = 1) -> str:
     keys = ["phase", "step", "wall_s"] + sorted({k for r in rows for k in r if k.startswith(("train_", "val_"))})
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for r in rows[::every] + ([rows[-1]] if (len(rows) - 1) % every else []):
-        lines.append("| " + " | ".join(_fmt(r.get(k, "")) for k in keys) + " |")
+        lines.append("| " + " | ".join(str(round(r[k])) if k == "wall_s" and k in r else _fmt(r.get(k, ""))
+                                       for k in keys) + " |")
     return "\n".join(lines) + "\n"
 
 
