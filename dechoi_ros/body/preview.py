@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from dechoi_ros.body.body_model import BodyModel
+from dechoi_ros.render.figure import save_figure
 
 
 def demo_pose() -> tuple[np.ndarray, np.ndarray]:
@@ -98,8 +99,4 @@ def render_mannequin(out: str | Path, model: BodyModel | None = None) -> Path:
     fig.suptitle(f"dechoi_ros procedural mannequin: {bm.num_vertices} vertices, SMPL-X format, "
                  f"height {np.ptp(rest[:, 1]):.2f} m at betas = 0", fontsize=12)
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.9, wspace=0.0)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=80)

@@ -7,6 +7,8 @@ from typing import Sequence
 import numpy as np
 import trimesh
 
+from dechoi_ros.render.figure import save_figure
+
 _LIGHT = np.array([0.4, -0.6, 0.7]) / np.linalg.norm([0.4, -0.6, 0.7])
 
 
@@ -42,11 +44,7 @@ def render_mesh(mesh: trimesh.Trimesh, out: str | Path, title: str = "") -> Path
 
     fig = plt.figure(figsize=(4, 4), dpi=120)
     draw_mesh(fig.add_subplot(projection="3d"), mesh, title=title)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, bbox_inches="tight")
 
 
 def render_catalog(out: str | Path, variation_seed: int | None = None, pairs_per_row: int = 3) -> Path:
@@ -67,8 +65,4 @@ def render_catalog(out: str | Path, variation_seed: int | None = None, pairs_per
             ax = fig.add_subplot(rows, 2 * pairs_per_row, 2 * i + j + 1, projection="3d")
             draw_mesh(ax, mesh, color, f"{name} ({style}) {h:.2f} m")
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from dechoi_ros.planning.grid import SceneGrid
+from dechoi_ros.render.figure import save_figure
 
 
 def _figure(grid: SceneGrid, raw: SceneGrid | None, title: str):
@@ -33,11 +34,7 @@ def _figure(grid: SceneGrid, raw: SceneGrid | None, title: str):
 def plot_grid(grid: SceneGrid, out: str | Path, raw: SceneGrid | None = None, title: str = "scene grid") -> Path:
     """PNG of a grid: dark = blocked in the body band, light = inflated safety margin."""
     fig, _, plt = _figure(grid, raw, title)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, bbox_inches="tight")
 
 
 def plot_episode(grid: SceneGrid, result, out: str | Path, raw: SceneGrid | None = None,
@@ -85,8 +82,4 @@ def plot_episode(grid: SceneGrid, result, out: str | Path, raw: SceneGrid | None
     ax.set_xlim(ox, ox + grid.shape[1] * grid.resolution)
     ax.set_ylim(oy, oy + grid.shape[0] * grid.resolution)
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=8, frameon=False)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, bbox_inches="tight")

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from dechoi_ros.body.skeleton import PARENTS
+from dechoi_ros.render.figure import save_figure
 
 BONE_COLOR = "#2b5d9c"
 CONTACT_COLOR = "#d1342b"
@@ -123,11 +124,7 @@ def render_sequence_png(record: dict, mesh, out: str | Path, frames: int = 5, ti
     draw_sequence(ax, arr["joints"], arr["obj_vertices"], arr["faces"], frames, arr["contact"],
                   title if title is not None else record.get("text"), arr["obj_centroid"])
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def render_contact_sheet(items: list[tuple[dict, object]], out: str | Path, frames: int = 5, cols: int = 3,
@@ -143,11 +140,7 @@ def render_contact_sheet(items: list[tuple[dict, object]], out: str | Path, fram
         draw_sequence(ax, arr["joints"], arr["obj_vertices"], arr["faces"], frames, arr["contact"], title,
                       arr["obj_centroid"])
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def render_dataset_sheet(data_dir: str | Path, out: str | Path, split: str = "train", count: int = 6,

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dechoi_ros.render.figure import save_figure
 from dechoi_ros.synthesis.interaction import Interaction
 
 
@@ -46,8 +47,4 @@ def contact_sheet(item: Interaction, out: str | Path, panels: int = 8, cols: int
                       f"t = {t / item.fps:.2f} s ({state})", centroids)
     fig.suptitle(item.instruction, fontsize=10)
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
