@@ -28,15 +28,18 @@ def time_interaction(pipe, start: torch.Tensor, goal: torch.Tensor, bps: torch.T
                      sampler: str, steps: int | None, runs: int = 5, warmup: int = 1) -> dict[str, Any]:
     """Median and spread of ``pipe.generate`` on one window (text encoded once, outside the timing)."""
     feats = pipe.text_encoder.encode([text]) if pipe.text_encoder is not None else None
-    times = []
+    times, cpu = [], []
     for i in range(warmup + runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         pipe.generate(start[None], goal[None], bps[None], [text], sampler=sampler, steps=steps, seed=i,
                       text_features=feats)
         if i >= warmup:
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+    # CPU time of this process is robust to other jobs sharing the machine; wall time is what a user waits
     return {"sampler": sampler, "steps": steps, "runs": runs, "median_s": statistics.median(times),
-            "min_s": min(times), "max_s": max(times), "threads": torch.get_num_threads()}
+            "min_s": min(times), "max_s": max(times), "cpu_median_s": statistics.median(cpu),
+            "threads": torch.get_num_threads()}
 
 
 def quality(pipe, windows, sampler: str, steps: int, seed: int = 0, batch: int = 16,
@@ -128,11 +131,12 @@ def write_report(args, results, chosen, oracle, pipe, n) -> None:
         f"Quality: first window of {n} test sequences, seed 0, metrics of `dechoi_ros.models.quality` "
         "(T_s/T_e/MPJPE/H_feet/FS in cm, contact F1 with 5 cm threshold against ground-truth labels).",
         "",
-        "| sampler | steps | s / interaction (median) | min | max | T_s | T_e | F1 | MPJPE | H_feet | FS |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| sampler | steps | wall s / interaction (median) | min | max | CPU s (median) | T_s | T_e | F1 | MPJPE | H_feet | FS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(f"| {r['sampler']} | {r['steps']} | {r['median_s']:.3f} | {r['min_s']:.3f} | {r['max_s']:.3f} | "
+                     f"{r['cpu_median_s']:.3f} | "
                      f"{r['T_s']:.2f} | {r['T_e']:.2f} | {r['F1']:.3f} | {r['MPJPE']:.2f} | {r['H_feet']:.2f} | "
                      f"{r['FS']:.2f} |")
     lines += ["", f"AG on ground-truth paths (oracle TG), dpm-20: T_e {oracle['T_e']:.2f} cm, F1 {oracle['F1']:.3f}, "
