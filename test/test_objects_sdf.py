@@ -64,6 +64,7 @@ def test_sphere_grid_matches_analytic_sdf_within_a_cell():
                      elements=st.floats(-0.4, 0.4, allow_nan=False)))
 def test_box_grid_matches_analytic_sdf_within_a_cell(points):
     sdf = _box_sdf()
+    points = np.clip(points, sdf.origin, sdf.upper)  # inside the grid; outside it the value is a bound (below)
     assert np.abs(sdf.query(points) - box_sdf(points)).max() <= sdf.cell_size
 
 
