@@ -12,7 +12,7 @@ import json
 import math
 import platform
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ import numpy as np
 
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.evaluation.methods import METHODS, Generators, generate
+from dechoi_ros.evaluation.options import load_options
 from dechoi_ros.evaluation.testset import TestWindows
 
 
@@ -48,20 +49,7 @@ class TableConfig:
 
     @classmethod
     def from_yaml(cls, path: str | Path | None, **overrides: Any) -> "TableConfig":
-        data: dict[str, Any] = {}
-        if path is not None:
-            import yaml
-
-            path = Path(path)
-            if not path.is_file():
-                raise DechoiError(f"evaluation config {path} does not exist")
-            data = yaml.safe_load(path.read_text()) or {}
-            if not isinstance(data, dict):
-                raise DechoiError(f"{path}: expected a mapping of options")
-        data.update({k: v for k, v in overrides.items() if v is not None})
-        unknown = sorted(set(data) - {f.name for f in fields(cls)})
-        if unknown:
-            raise DechoiError(f"{path}: unknown evaluation option(s) {', '.join(unknown)}")
+        data = load_options(cls, path, overrides, "evaluation")
         cfg = cls(**data)
         bad = [m for m in cfg.methods if m not in METHODS]
         if bad:
@@ -81,7 +69,11 @@ class TableResult:
 
 def load_generators(cfg: TableConfig, text_encoder=None) -> tuple[Generators, dict[str, str], dict[str, str]]:
     """The pipeline and CHOIS-style generator the config names, what was loaded and why anything was not."""
-    from dechoi_ros.models.pipeline import CHECKPOINT_DIR, DecHOIPipeline, load_generator
+    from dechoi_ros.models.pipeline import (
+        CHECKPOINT_DIR,
+        DecHOIPipeline,
+        load_generator,
+    )
 
     loaded: dict[str, str] = {}
     missing: dict[str, str] = {}

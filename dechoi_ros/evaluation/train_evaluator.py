@@ -16,7 +16,7 @@ import math
 import platform
 import sys
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +24,16 @@ import numpy as np
 import torch
 
 from dechoi_ros.errors import DechoiError
+from dechoi_ros.evaluation.options import load_options
 from dechoi_ros.evaluation.texts import text_groups
 from dechoi_ros.evaluation.windows import EvaluatorWindows
-from dechoi_ros.models.evaluator import (EVALUATOR_PATH, EvaluatorConfig, MotionTextEvaluator, contrastive_loss,
-                                         save_evaluator)
+from dechoi_ros.models.evaluator import (
+    EVALUATOR_PATH,
+    EvaluatorConfig,
+    MotionTextEvaluator,
+    contrastive_loss,
+    save_evaluator,
+)
 
 
 @dataclass
@@ -51,20 +57,7 @@ class EvaluatorTrainConfig:
 
     @classmethod
     def from_yaml(cls, path: str | Path | None, **overrides: Any) -> "EvaluatorTrainConfig":
-        data: dict[str, Any] = {}
-        if path is not None:
-            import yaml
-
-            path = Path(path)
-            if not path.is_file():
-                raise DechoiError(f"evaluator training config {path} does not exist")
-            data = yaml.safe_load(path.read_text()) or {}
-            if not isinstance(data, dict):
-                raise DechoiError(f"{path}: expected a mapping of options")
-        data.update({k: v for k, v in overrides.items() if v is not None})
-        unknown = sorted(set(data) - {f.name for f in fields(cls)})
-        if unknown:
-            raise DechoiError(f"{path}: unknown evaluator training option(s) {', '.join(unknown)}")
+        data = load_options(cls, path, overrides, "evaluator training")
         if not data.get("out"):
             data["out"] = str(EVALUATOR_PATH)
         return cls(**data)
