@@ -104,3 +104,20 @@ def test_samples_keep_start_and_goal_exact():
     out = ag.sample(feats, batch["bps"], text, make_sampler("ddim", 4), torch.Generator().manual_seed(0))
     assert torch.equal(out[:, 0], feats[:, 0])
     assert torch.equal(out[..., [0, 1, 2, 12, 13, 14]], feats[..., [0, 1, 2, 12, 13, 14]])
+
+
+def test_chois_baseline_denoises_everything_from_start_and_goal_only():
+    gen, batch, text = _setup("chois", n=2)
+    mask = gen.condition_mask(24)
+    assert mask[0].all() and mask[-1, :3].all()
+    assert not mask[1:-1].any() and not mask[-1, 3:].any()  # no paths, unlike the AG
+    ag, _, _ = _setup("ag", n=2)
+    assert ag.condition_mask(24).sum() > mask.sum()
+    gen.eval()
+    feats = batch["features"]
+    out = gen.sample(feats, batch["bps"], text, make_sampler("ddim", 4), torch.Generator().manual_seed(0))
+    assert out.shape == feats.shape
+    assert torch.equal(out[:, 0], feats[:, 0]) and torch.equal(out[:, -1, :3], feats[:, -1, :3])
+    assert not torch.equal(out[:, 1:-1, :3], feats[:, 1:-1, :3])  # the object path is generated, not given
+    clone = build_generator(gen.config_dict(), gen.state_dict())
+    assert clone.kind == "chois" and torch.equal(clone.condition_mask(24), mask)

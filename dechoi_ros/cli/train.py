@@ -1,9 +1,10 @@
-"""``dechoi train tg|ag``: train the trajectory or the action generator.
+"""``dechoi train tg|ag|chois``: train the trajectory or the action generator, or the CHOIS-style baseline.
 
 Examples::
 
     dechoi train tg --config config/train_tg.yaml --data data_cache/synthetic
     dechoi train ag --config config/train_ag.yaml --resume --max-minutes 60
+    dechoi train chois --config config/train_chois.yaml --data data_cache/synthetic
     torchrun --nproc_per_node 2 --no-python dechoi train ag --config config/train_ag.yaml --ddp
 
 A run writes ``last.pt`` (resumable), ``ema.pt`` (shippable EMA weights) and
@@ -16,10 +17,11 @@ import json
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("train", help="train the trajectory (tg) or action (ag) generator",
+    p = subparsers.add_parser("train", help="train the trajectory (tg) or action (ag) generator (or chois)",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("kind", choices=("tg", "ag"), help="which generator")
-    p.add_argument("--config", required=True, help="training YAML (config/train_tg.yaml, config/train_ag.yaml)")
+    p.add_argument("kind", choices=("tg", "ag", "chois"),
+                   help="which generator (chois: the CHOIS-style single-network baseline)")
+    p.add_argument("--config", required=True, help="training YAML (config/train_tg.yaml, train_ag.yaml, train_chois.yaml)")
     p.add_argument("--data", help="dataset folder (overrides data_dir of the config)")
     p.add_argument("--out", help="output folder (overrides out_dir of the config)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt if it exists")

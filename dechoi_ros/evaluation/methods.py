@@ -46,8 +46,7 @@ class Generators:
         if method == "gt":
             return None
         if method == "chois":
-            return None if self.chois is not None else "no CHOIS-style checkpoint (the trainer has no start/goal-only " \
-                                                        "full-feature mode yet)"
+            return None if self.chois is not None else "no CHOIS-style checkpoint (chois.pt)"
         return None if self.pipe is not None else "no DecHOI checkpoints (tg.pt / ag.pt) found"
 
     def encoder(self):

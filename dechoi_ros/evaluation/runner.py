@@ -99,8 +99,8 @@ def load_generators(cfg: TableConfig, text_encoder=None) -> tuple[Generators, di
         chois, meta = load_generator(chois_path)
         loaded["chois"] = f"{chois_path} (step {meta.get('step', '?')})"
     else:
-        missing["chois"] = (f"no CHOIS-style weights at {chois_path}: the trainer (dechoi_ros/training) has no mode "
-                            "that denoises all 216 features from start + goal only, so this baseline was not trained")
+        missing["chois"] = (f"no CHOIS-style weights at {chois_path}: train them with "
+                            "`dechoi train chois --config config/train_chois.yaml` and export the run")
     return Generators(pipe, chois, text_encoder), loaded, missing
 
 

@@ -9,6 +9,9 @@
   Loss: L1 on the features (1.0) + an FK loss (1.0) on global hand and foot
   positions in metres, computed from the predicted global rotations, the
   predicted root and the sample's rest offsets.
+* :class:`ChoisGenerator` (``chois``): the CHOIS-style single-network baseline:
+  all 216 features from the TG's conditions only (start frame + goal, no paths,
+  no waypoints), same losses as the AG; trained with ``text_mode: token``.
 
 Both keep the affine de-normalisation of the features (``feat_lo``/``feat_hi``,
 the values that -1 and +1 map to; -1/+1 for unnormalised channels) as buffers, so
@@ -25,13 +28,14 @@ from dechoi_ros.body.kinematics import forward_kinematics, global_to_local_rotat
 from dechoi_ros.body.rotations import rot6d_to_matrix
 from dechoi_ros.body.skeleton import FOOT_JOINTS, HAND_JOINTS, NUM_JOINTS, NUM_ROT_JOINTS
 from dechoi_ros.data.layout import FEATURE_DIM, JOINT_POS, JOINT_ROT6D, ROOT_POS
-from dechoi_ros.diffusion.masks import TRAJ_CHANNELS, ag_condition_mask, condition_inputs, tg_condition_mask
+from dechoi_ros.diffusion.masks import (TRAJ_CHANNELS, ag_condition_mask, condition_inputs, start_goal_mask,
+                                       tg_condition_mask)
 from dechoi_ros.diffusion.sampling import sample as run_sampler
 from dechoi_ros.models.denoiser import Denoiser, DenoiserConfig
 
 #: Joints compared by the FK loss: both hands then both ankles and toes.
 FK_JOINTS: tuple[int, ...] = tuple(HAND_JOINTS) + tuple(FOOT_JOINTS)
-KINDS = ("tg", "ag")
+KINDS = ("tg", "ag", "chois")
 
 
 class Generator(nn.Module):
@@ -171,10 +175,23 @@ class ActionGenerator(Generator):
         return {"loss": total, "l1": l1.detach(), "fk": fk.detach()}
 
 
+class ChoisGenerator(ActionGenerator):
+    """CHOIS-style baseline: one network denoises every feature from the start frame and the goal."""
+
+    kind = "chois"
+
+    def condition_mask(self, num_frames: int) -> torch.Tensor:
+        return start_goal_mask(num_frames)
+
+
+GENERATOR_CLASSES: dict[str, type[Generator]] = {
+    "tg": TrajectoryGenerator, "ag": ActionGenerator, "chois": ChoisGenerator}
+
+
 def build_generator(config: dict[str, Any], state_dict: dict[str, torch.Tensor] | None = None) -> Generator:
     """Rebuild a generator from :meth:`Generator.config_dict` (and optionally load weights)."""
     kind = config.get("kind")
-    cls = {"tg": TrajectoryGenerator, "ag": ActionGenerator}.get(kind)
+    cls = GENERATOR_CLASSES.get(kind)
     if cls is None:
         raise ValueError(f"unknown generator kind {kind!r}; expected one of {KINDS}")
     gen = cls(config["denoiser"], config.get("loss_weights"))
@@ -185,8 +202,8 @@ def build_generator(config: dict[str, Any], state_dict: dict[str, torch.Tensor] 
 
 def make_generator(kind: str, width: int = 128, layers: int = 4, heads: int = 4, text_dim: int = 384,
                    text_mode: str = "cross", **denoiser_kwargs: Any) -> Generator:
-    """A fresh TG or AG with the given denoiser sizes."""
-    cls = {"tg": TrajectoryGenerator, "ag": ActionGenerator}.get(kind)
+    """A fresh generator of ``kind`` (tg, ag or chois) with the given denoiser sizes."""
+    cls = GENERATOR_CLASSES.get(kind)
     if cls is None:
         raise ValueError(f"unknown generator kind {kind!r}; expected one of {KINDS}")
     cfg = DenoiserConfig(x_dim=len(cls.channels), width=width, layers=layers, heads=heads, text_dim=text_dim,

@@ -51,8 +51,8 @@ class TrainConfig:
         if unknown:
             raise DechoiError(f"{source}: unknown training option(s) {', '.join(unknown)}")
         cfg = cls(**data)
-        if cfg.kind not in ("tg", "ag"):
-            raise DechoiError(f"{source}: kind must be tg or ag, got {cfg.kind!r}")
+        if cfg.kind not in ("tg", "ag", "chois"):
+            raise DechoiError(f"{source}: kind must be tg, ag or chois, got {cfg.kind!r}")
         if cfg.text_mode not in ("cross", "token"):
             raise DechoiError(f"{source}: text_mode must be cross or token, got {cfg.text_mode!r}")
         return cfg

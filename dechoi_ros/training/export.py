@@ -11,7 +11,8 @@ from typing import Any
 
 from dechoi_ros.training.checkpoint import WEIGHTS_FORMAT, atomic_save, float_state_dict, load_checkpoint, weights_payload
 
-NAMES = {"tg": "Trajectory generator (TG)", "ag": "Action generator (AG)"}
+NAMES = {"tg": "Trajectory generator (TG)", "ag": "Action generator (AG)",
+         "chois": "CHOIS-style baseline (single network, start + goal only)"}
 
 
 def _fmt(value: Any) -> str:
