@@ -20,6 +20,9 @@ def add_generation_options(parser: argparse.ArgumentParser) -> None:
                         help="which files to write (default: all of npz glb gif png)")
     parser.add_argument("--gif-step", type=int, default=2, metavar="N",
                         help="draw every N-th frame in the GIF (default 2: 60 pictures, played in real time)")
+    parser.add_argument("--guidance", action=argparse.BooleanOptionalAction, default=None,
+                        help="inference guidance of the action generator (hands onto the object, feet on the "
+                             "floor); default: the request's setting, else the measured default (on)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -59,6 +62,7 @@ def handler(args: argparse.Namespace) -> int:
 
 def run_request(request, args: argparse.Namespace) -> int:
     """Synthesize ``request`` and write its files; prints where they are and the wall time."""
+    import dataclasses
     import os
     import time
 
@@ -67,6 +71,9 @@ def run_request(request, args: argparse.Namespace) -> int:
     from dechoi_ros.synthesis.api import load_pipeline, synthesize
     from dechoi_ros.synthesis.outputs import write_outputs
 
+    flag = getattr(args, "guidance", None)
+    if flag is not None and not (flag and isinstance(request.guidance, dict)):  # --guidance keeps a file's settings
+        request = dataclasses.replace(request, guidance=flag)
     torch.set_num_threads(max(1, min(4, os.cpu_count() or 1)))
     t0 = time.perf_counter()
     pipeline = load_pipeline(args.checkpoints or os.environ.get(CHECKPOINTS_ENV) or None)
@@ -86,5 +93,6 @@ def run_request(request, args: argparse.Namespace) -> int:
         for path in paths:
             print(f"wrote {kind}: {path}")
     print(f"wall time: {total:.1f} s (load {t_load:.1f} s, synthesis {t_synth:.1f} s, "
-          f"files {total - t_load - t_synth:.1f} s; sampler {items[0].metadata['sampler']}, steps {items[0].metadata['steps']})")
+          f"files {total - t_load - t_synth:.1f} s; sampler {items[0].metadata['sampler']}, steps {items[0].metadata['steps']}, "
+          f"guidance {'on' if items[0].metadata.get('guidance') else 'off'})")
     return 0

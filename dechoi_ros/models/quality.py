@@ -4,6 +4,9 @@ Used to choose the fast sampler's step count and in the model cards. Object
 points come from the window's own BPS (basis + deltas = 1024 surface points of
 the first frame, centred), moved per frame by the features' object pose, so no
 mesh file is needed; the full evaluation (``dechoi eval``) uses the meshes.
+Hands and feet are the joint-position channels; with the windows' rest offsets,
+``F1_fk`` also judges the hands placed by forward kinematics of the predicted
+rotations (the body the evaluation's body model drives).
 """
 from __future__ import annotations
 
@@ -20,10 +23,16 @@ from dechoi_ros.metrics.foot import floor_height, foot_sliding
 from dechoi_ros.objects.bps import load_basis
 
 METRICS = ("T_s", "T_e", "F1", "MPJPE", "H_feet", "FS")
+#: Extra metrics when rest offsets are given: contact F1 and foot height of the FK body.
+FK_METRICS = ("F1_fk", "H_feet_fk")
 
 
-def window_metrics(pred_metric: np.ndarray, gt_metric: np.ndarray, bps: np.ndarray) -> dict[str, float]:
-    """Metrics (metres; F1 a fraction) of one (T, 216) de-normalised window against its ground truth."""
+def window_metrics(pred_metric: np.ndarray, gt_metric: np.ndarray, bps: np.ndarray,
+                   rest_offsets: np.ndarray | None = None) -> dict[str, float]:
+    """Metrics (metres; F1 a fraction) of one (T, 216) de-normalised window against its ground truth.
+
+    With ``rest_offsets`` (24, 3) the :data:`FK_METRICS` are added.
+    """
     pred, gt = np.asarray(pred_metric, np.float64), np.asarray(gt_metric, np.float64)
     t = len(pred)
     points = load_basis() + np.asarray(bps, np.float64)
@@ -33,15 +42,26 @@ def window_metrics(pred_metric: np.ndarray, gt_metric: np.ndarray, bps: np.ndarr
     gl = contact_labels(gj[:, hands], object_points_from_features(gt, points))
     ts, te = start_end_object_error(pred[:, OBJ_POS], gt[:, OBJ_POS])
     floor = floor_height(pj[:, [LEFT_TOE, RIGHT_TOE]])
-    return {"T_s": ts, "T_e": te, "F1": contact_precision_recall_f1(pl, gl)[2], "MPJPE": mpjpe(pj, gj),
-            "H_feet": floor, "FS": foot_sliding(pj, floor)}
+    out = {"T_s": ts, "T_e": te, "F1": contact_precision_recall_f1(pl, gl)[2], "MPJPE": mpjpe(pj, gj),
+           "H_feet": floor, "FS": foot_sliding(pj, floor)}
+    if rest_offsets is not None:
+        from dechoi_ros.data.features import features_to_motion
+
+        fk = features_to_motion(pred, rest_offsets=np.asarray(rest_offsets, np.float64))["fk_joints"]
+        fl = contact_labels(fk[:, hands], object_points_from_features(pred, points))
+        out["F1_fk"] = contact_precision_recall_f1(fl, gl)[2]
+        out["H_feet_fk"] = floor_height(fk[:, [LEFT_TOE, RIGHT_TOE]])
+    return out
 
 
-def batch_metrics(pred_metric: torch.Tensor, gt_metric: torch.Tensor, bps: torch.Tensor) -> dict[str, float]:
+def batch_metrics(pred_metric: torch.Tensor, gt_metric: torch.Tensor, bps: torch.Tensor,
+                  rest_offsets: torch.Tensor | None = None) -> dict[str, float]:
     """Mean of :func:`window_metrics` over a batch; distances reported in cm (the paper's unit)."""
-    rows = [window_metrics(p, g, b) for p, g, b in zip(pred_metric.cpu().numpy(), gt_metric.cpu().numpy(),
-                                                        bps.cpu().numpy())]
-    out = {k: float(np.nanmean([r[k] for r in rows])) for k in METRICS}
-    for k in ("T_s", "T_e", "MPJPE", "H_feet", "FS"):
-        out[k] *= 100.0
+    offsets = [None] * len(pred_metric) if rest_offsets is None else rest_offsets.cpu().numpy()
+    rows = [window_metrics(p, g, b, o) for p, g, b, o in zip(pred_metric.cpu().numpy(), gt_metric.cpu().numpy(),
+                                                              bps.cpu().numpy(), offsets)]
+    out = {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]}
+    for k in ("T_s", "T_e", "MPJPE", "H_feet", "FS", "H_feet_fk"):
+        if k in out:
+            out[k] *= 100.0
     return out

@@ -106,8 +106,14 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     t1 = time.perf_counter()
     sampler = request.sampler or _pipeline_default_sampler()
     steps = request.steps if request.steps is not None else _default_steps(sampler)
+    guidance = request.guidance_config()
+    hook = None
+    if guidance is not None:
+        from dechoi_ros.guidance import make_guidance_hook
+
+        hook = make_guidance_hook(pipeline.ag, bps, guidance)
     out = pipeline.generate(start, goal, bps, [request.instruction] * n, sampler=sampler, steps=steps,
-                            seed=request.seed, goal_in_metres=True, progress=progress)
+                            seed=request.seed, goal_in_metres=True, progress=progress, ag_x0_hook=hook)
     t2 = time.perf_counter()
     metric = out["features_metric"].detach().cpu().double().numpy()
     paths = _denormalize_paths(pipeline, out["tg_paths"])
@@ -119,6 +125,7 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     for item in results:
         item.metadata.update({
             "sampler": sampler, "steps": steps, "seed": request.seed,
+            "guidance": None if guidance is None else guidance.to_dict(),
             "wall_s": round(wall, 3), "generate_s": round(t2 - t1, 3), "num_samples": n,
             "checkpoints": _checkpoint_summary(getattr(pipeline, "meta", {})),
         })

@@ -14,6 +14,8 @@ same field names as the dataclasses below, e.g.::
     steps: 20
     seed: 0
     num_samples: 1
+    guidance: true                # AG inference guidance (contact, feet); false to switch off, or a
+                                  # mapping of dechoi_ros.guidance.GuidanceConfig fields; omit for the default
 
 Conventions (DESIGN.md): world z up, floor z = 0, metres. ``object_pose.position``
 is the translation applied to the mesh as shipped (catalog meshes rest on
@@ -152,6 +154,8 @@ class SynthesisRequest:
     seed: int = 0
     num_samples: int = 1
     max_goal_distance: float = MAX_GOAL_DISTANCE
+    #: None: the measured default (dechoi_ros.guidance.DEFAULT_ENABLED); True/False; or GuidanceConfig fields
+    guidance: bool | dict | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.instruction, str) or not self.instruction.strip():
@@ -176,7 +180,27 @@ class SynthesisRequest:
         if isinstance(self.num_samples, bool) or int(self.num_samples) != self.num_samples or self.num_samples < 1:
             raise DechoiError(f"num_samples must be a positive integer, got {self.num_samples!r}")
         self.num_samples = int(self.num_samples)
+        self._check_guidance()
         self._check_reach()
+
+    def _check_guidance(self) -> None:
+        if self.guidance is None or isinstance(self.guidance, bool):
+            return
+        if isinstance(self.guidance, dict):
+            from dechoi_ros.guidance import GuidanceConfig
+
+            self.guidance = GuidanceConfig.from_dict(self.guidance).to_dict()
+            return
+        raise DechoiError(f"guidance must be true, false or a mapping of settings, got {self.guidance!r}")
+
+    def guidance_config(self):
+        """The :class:`~dechoi_ros.guidance.GuidanceConfig` to sample with, or None when guidance is off."""
+        from dechoi_ros.guidance import DEFAULT_ENABLED, DEFAULT_GUIDANCE, GuidanceConfig
+
+        if isinstance(self.guidance, dict):
+            return GuidanceConfig.from_dict(self.guidance)
+        enabled = DEFAULT_ENABLED if self.guidance is None else self.guidance
+        return DEFAULT_GUIDANCE if enabled else None
 
     def _check_object(self) -> None:
         from dechoi_ros.objects.catalog import OBJECT_NAMES
@@ -264,6 +288,7 @@ def continue_request(item, goal: Any, frame: int = -1, **overrides: Any) -> Synt
                             body_pose=np.asarray(item.pose_body[frame]).reshape(21, 3), betas=item.betas),
         "object_pose": ObjectPose(position=item.obj_trans[frame], rotation=item.obj_rot[frame]),
         "sampler": meta.get("sampler"), "steps": meta.get("steps"), "seed": meta.get("seed", 0),
+        "guidance": meta.get("guidance"),
     }
     fields_.update(overrides)
     return SynthesisRequest(**fields_)

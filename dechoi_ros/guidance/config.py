@@ -1,0 +1,94 @@
+"""Settings of the AG reconstruction guidance, validated once so a bad value fails with one line."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from dechoi_ros.errors import DechoiError
+
+
+@dataclass(frozen=True)
+class GuidanceConfig:
+    """Weights and schedule of the guidance applied to every AG x0 estimate.
+
+    Distances are metres in the window's canonical frame (floor z = 0). The loss is
+    ``contact * L_contact + consistency * L_fk + floor * L_floor + sliding * L_slide``
+    (each a sum of squared metres, see :mod:`dechoi_ros.guidance.terms`); ``iterations``
+    plain gradient steps of size ``step_size`` act on the normalised x0 at every sampler
+    step whose timestep is at most ``max_timestep`` (of 1000).
+    """
+
+    contact: float = 2.0
+    #: weight of the carried-object term: in frames where the object moves faster than
+    #: ``moving_speed`` (m per frame), the closer hand is pulled onto it whatever its distance
+    moving_contact: float = 0.0
+    moving_speed: float = 0.005
+    consistency: float = 1.0
+    floor: float = 1.0
+    sliding: float = 0.0
+    step_size: float = 0.3
+    #: the step on the 6D rotation channels is step_size times this (the FK hands and feet move
+    #: through the rotations with lever arms well under a metre, so they need a larger step)
+    rotation_step_scale: float = 1.5
+    iterations: int = 5
+    max_timestep: int = 1000
+    #: hands closer than this to the object are pulled onto it (soft gate, m)
+    contact_gate: float = 0.2
+    #: width of the sigmoid gate (m)
+    gate_softness: float = 0.01
+    #: the pulled hand stops this far from the nearest object point (m)
+    contact_target: float = 0.01
+    #: lowest allowed toe and ankle heights above the floor (m)
+    toe_min_height: float = 0.0
+    ankle_min_height: float = 0.04
+    #: a foot moving less than this per frame (m) and lower than static_height counts as planted
+    static_speed: float = 0.01
+    static_height: float = 0.06
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise DechoiError(f"guidance {f.name} must be a finite number, got {v!r}")
+        for name in ("contact", "moving_contact", "moving_speed", "consistency", "floor", "sliding", "step_size", "rotation_step_scale", "contact_target",
+                     "static_speed", "static_height"):
+            if getattr(self, name) < 0:
+                raise DechoiError(f"guidance {name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("contact_gate", "gate_softness"):
+            if getattr(self, name) <= 0:
+                raise DechoiError(f"guidance {name} must be > 0, got {getattr(self, name)!r}")
+        if int(self.iterations) != self.iterations or self.iterations < 0:
+            raise DechoiError(f"guidance iterations must be a non-negative integer, got {self.iterations!r}")
+        if int(self.max_timestep) != self.max_timestep or not 0 <= self.max_timestep <= 1000:
+            raise DechoiError(f"guidance max_timestep must be an integer in 0..1000, got {self.max_timestep!r}")
+        if self.contact_target >= self.contact_gate:
+            raise DechoiError(f"guidance contact_target {self.contact_target} must be below contact_gate "
+                              f"{self.contact_gate}")
+
+    @property
+    def active(self) -> bool:
+        """Whether the guidance changes anything at all."""
+        return self.iterations > 0 and self.step_size > 0 and (
+            self.contact > 0 or self.moving_contact > 0 or self.consistency > 0 or self.floor > 0 or self.sliding > 0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> "GuidanceConfig":
+        """A config from a (partial) mapping; unknown keys are an error, not silently ignored."""
+        data = dict(data or {})
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise DechoiError(f"unknown guidance setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        return cls(**data)
+
+
+#: Whether synthesis guides the AG when a request does not say (chosen by measurement,
+#: docs/results/guidance.md).
+DEFAULT_ENABLED = True
+#: The configuration used when guidance is switched on without settings (chosen by measurement,
+#: docs/results/guidance.md).
+DEFAULT_GUIDANCE = GuidanceConfig()

@@ -1,0 +1,173 @@
+"""Guided vs unguided sampling, judged like the results tables (body-model joints, mesh points, SDF).
+
+    python -m dechoi_ros.guidance.study --data DATA_DIR [--checkpoints DIR] [--windows 32] \
+        [--sampler dpm --steps 10] [--configs off default '{"contact": 2.0}'] [--oracle] \
+        [--out docs/results/guidance.md]
+
+Each configuration (``off``, ``default`` or a JSON mapping of
+:class:`~dechoi_ros.guidance.GuidanceConfig` fields over the default) samples the
+first window of the first N test sequences with one seed; the metrics are
+:func:`dechoi_ros.metrics.evaluate_sequence` on the body the predicted rotations
+drive (the evaluation's geometry, :mod:`dechoi_ros.evaluation.geometry`), and the
+time is the median of batch-1 runs (TG + AG, text encoded outside the timing).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+#: Columns of the report (metres in the metrics, shown in cm) in order.
+COLUMNS = ("T_e", "F1", "C_prec", "C_rec", "MPJPE", "H_feet", "FS", "P_hand")
+_CM = {"T_e", "MPJPE", "H_feet", "FS", "P_hand"}
+
+
+def parse_config(text: str):
+    """``off`` -> None, ``default`` -> the default config, JSON -> the default with those fields replaced."""
+    from dechoi_ros.errors import DechoiError
+    from dechoi_ros.guidance import DEFAULT_GUIDANCE, GuidanceConfig
+
+    if text == "off":
+        return None
+    if text == "default":
+        return DEFAULT_GUIDANCE
+    try:
+        fields = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise DechoiError(f"guidance config {text!r} is not off, default or JSON: {err}") from None
+    return GuidanceConfig.from_dict({**DEFAULT_GUIDANCE.to_dict(), **fields})
+
+
+def generate_windows(pipe, windows, config, sampler: str, steps: int, seed: int = 0, batch: int = 32,
+                     oracle: bool = False) -> np.ndarray:
+    """Predicted features (N, T, 216) in metres for TestWindows ``windows``."""
+    from dechoi_ros.data.layout import OBJ_POS
+    from dechoi_ros.diffusion.masks import TRAJ_CHANNELS
+    from dechoi_ros.guidance import make_guidance_hook
+
+    out = np.empty_like(np.asarray(windows.features, np.float32))
+    for s in range(0, len(windows), batch):
+        sl = slice(s, s + batch)
+        norm = pipe.normalize(torch.as_tensor(np.asarray(windows.features[sl], np.float32)))
+        bps = torch.as_tensor(np.asarray(windows.bps[sl], np.float32))
+        hook = None if config is None else make_guidance_hook(pipe.ag, bps, config)
+        paths = norm[..., list(TRAJ_CHANNELS)] if oracle else None
+        res = pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], bps, list(windows.text[sl]), sampler=sampler,
+                            steps=steps, seed=seed + s, trajectories=paths, ag_x0_hook=hook)
+        out[sl] = res["features_metric"].cpu().numpy()
+    return out
+
+
+def evaluate(pred: np.ndarray, windows) -> dict[str, float]:
+    """Mean table metrics of predicted features against the windows' ground truth."""
+    from dechoi_ros.body.body_model import BodyModel
+    from dechoi_ros.evaluation.geometry import object_geometry, sequence_arrays
+    from dechoi_ros.evaluation.skinning import SparseSkinning
+    from dechoi_ros.metrics import aggregate_sequences, evaluate_sequence
+
+    model = BodyModel.load(None)
+    body, hands = SparseSkinning(model), model.vertex_sets["hands"]
+    rows = []
+    for i in range(len(windows)):
+        geo = object_geometry(windows.obj_mesh[i], windows.data_dir)
+        meta = windows.meta(i)
+        p = sequence_arrays(pred[i], meta, geo, body, with_vertices=True)
+        g = sequence_arrays(windows.features[i], meta, geo, body, with_vertices=False)
+        rows.append(evaluate_sequence(p, g, geo.sdf.query, hands, sdf_bounds=geo.bounds))
+    return aggregate_sequences(rows)
+
+
+def study(pipe, windows, configs: list[str], sampler: str, steps: int, timing_runs: int = 3,
+          oracle: bool = False) -> list[dict[str, Any]]:
+    """One result row per configuration (and per path source with ``oracle``)."""
+    from dechoi_ros.data.layout import OBJ_POS
+    from dechoi_ros.models.speed import time_interaction
+
+    rows = []
+    for text in configs:
+        config = parse_config(text)
+        for paths in (("tg", "oracle") if oracle else ("tg",)):
+            t0 = time.time()
+            pred = generate_windows(pipe, windows, config, sampler, steps, oracle=paths == "oracle")
+            metrics = evaluate(pred, windows)
+            row = {"config": text, "paths": paths, **metrics}
+            if paths == "tg" and timing_runs > 0:
+                f0 = pipe.normalize(torch.as_tensor(np.asarray(windows.features[0], np.float32)))
+                bps0 = torch.as_tensor(np.asarray(windows.bps[0], np.float32))
+                row.update({k: v for k, v in time_interaction(pipe, f0[0], f0[-1, OBJ_POS], bps0, windows.text[0],
+                                                               sampler, steps, runs=timing_runs,
+                                                               guidance=config).items()
+                            if k in ("median_s", "cpu_median_s")})
+            rows.append(row)
+            print(f"{text} ({paths}): F1 {metrics['F1']:.3f}, T_e {100 * metrics['T_e']:.2f} cm, "
+                  f"{row.get('median_s', float('nan')):.3f} s/interaction (row took {time.time() - t0:.0f} s)",
+                  flush=True)
+    return rows
+
+
+def report(rows: list[dict[str, Any]], args, pipe, n: int) -> str:
+    import platform
+
+    cmd = (f"python -m dechoi_ros.guidance.study --data {args.data} --windows {args.windows} --sampler {args.sampler} "
+           f"--steps {args.steps} --timing-runs {args.timing_runs} --configs "
+           + " ".join(f"'{c}'" if c.startswith("{") else c for c in args.configs)
+           + (" --oracle" if args.oracle else "") + (f" --checkpoints {args.checkpoints}" if args.checkpoints else ""))
+    lines = [
+        f"Command: `{cmd}`",
+        f"Data: first window of the first {n} test sequences of {args.data}, seed 0, {args.sampler}-{args.steps}.",
+        f"Weights: TG step {pipe.meta['tg'].get('step')}, AG step {pipe.meta['ag'].get('step')}"
+        + (f" ({args.checkpoints})" if args.checkpoints else " (shipped)") + ".",
+        "Metrics: `dechoi_ros.metrics.evaluate_sequence` on the body-model joints and vertices driven by the "
+        "predicted rotations, mesh points and SDF (as the results tables); T_e, MPJPE, H_feet, FS, P_hand in cm, "
+        f"contact F1/precision/recall at 5 cm. Time: median of batch-1 runs on {platform.machine()}, 1 thread, "
+        "a 2-core CPU shared with training jobs while measured.",
+        "",
+        "| guidance | paths | wall s / interaction | CPU s | " + " | ".join(COLUMNS) + " |",
+        "|---|---|---|---|" + "---|" * len(COLUMNS),
+    ]
+    for r in rows:
+        vals = [f"{100 * r[c]:.2f}" if c in _CM else f"{r[c]:.3f}" for c in COLUMNS]
+        sec = f"{r['median_s']:.3f} | {r['cpu_median_s']:.3f}" if "median_s" in r else "- | -"
+        lines.append(f"| {r['config']} | {r['paths']} | {sec} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True, help="dataset folder (test split, first windows)")
+    ap.add_argument("--checkpoints", help="folder with tg.pt and ag.pt (default: shipped)")
+    ap.add_argument("--windows", type=int, default=32)
+    ap.add_argument("--sampler", default="dpm")
+    ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--configs", nargs="+", default=["off", "default"],
+                    help="off, default, or JSON fields over the default config")
+    ap.add_argument("--oracle", action="store_true", help="also rows on ground-truth paths")
+    ap.add_argument("--timing-runs", type=int, default=3, help="timed batch-1 runs per configuration (0: none)")
+    ap.add_argument("--out", help="write the Markdown table here")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+
+    from dechoi_ros.evaluation.testset import TestWindows
+    from dechoi_ros.models.pipeline import DecHOIPipeline
+
+    pipe = DecHOIPipeline.from_pretrained(args.checkpoints)
+    windows = TestWindows.from_data_dir(args.data, "test", "first")
+    windows = windows.subset(range(min(args.windows, len(windows))))
+    reference = {"config": "-", "paths": "ground truth", **evaluate(np.asarray(windows.features), windows)}
+    rows = [reference] + study(pipe, windows, args.configs, args.sampler, args.steps, args.timing_runs, args.oracle)
+    text = report(rows, args, pipe, len(windows))
+    print(text)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
