@@ -39,6 +39,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     bench.add_argument("--name", default="planning_bench", help="report file stem (NAME.md, NAME.csv)")
     bench.set_defaults(func=_bench)
 
+    lb = sub.add_parser("long-bench", help="Table 4: long HOI sequences along DynaPlan / static plans; MD + CSV + PNGs",
+                        description="Synthesize long sequences (TG+AG windows, CHOIS-style baseline) along the plans"
+                                    " of the planning benchmark's scenarios and measure them (Table 4).")
+    lb.add_argument("--out", default="docs/results", help="folder for NAME.md / NAME.csv / NAME_episodes.csv")
+    lb.add_argument("--single", type=int, default=100, help="scenarios with one counterpart")
+    lb.add_argument("--multi", type=int, default=90, help="scenarios with two or three counterparts")
+    lb.add_argument("--scenarios", "--limit", dest="scenarios", type=int, help="limit: at most N scenarios in all (split like the defaults)")
+    lb.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"), default="dpm")
+    lb.add_argument("--steps", type=int, default=10, help="sampler steps per window")
+    lb.add_argument("--object", default="smallbox", help="catalog object carried along the plan")
+    lb.add_argument("--instruction", help="instruction of every window ({o} = the object's name)")
+    lb.add_argument("--pace", type=float, default=0.5, help="carrying pace in m/s (sets the plan steps per window)")
+    lb.add_argument("--overlap", type=int, default=5, help="frames blended between windows")
+    lb.add_argument("--batch", type=int, default=32, help="windows per generator call")
+    lb.add_argument("--vertex-stride", type=int, default=6, help="body vertices on every N-th frame")
+    lb.add_argument("--predictor", default="cv", help="registered predictor name (cv, cv-gauss, ...)")
+    lb.add_argument("--seed", type=int, default=0, help="first scenario seed")
+    lb.add_argument("--pngs", type=int, help="top-down PNGs (default: one per scenario)")
+    lb.add_argument("--gifs", type=int, default=2, help="GIFs of the DecHOI + DynaPlan row")
+    lb.add_argument("--images", type=int, default=3, help="PNGs (and one GIF) copied to --images-dir")
+    lb.add_argument("--media", default="out/long_bench", help="folder for every PNG / GIF")
+    lb.add_argument("--images-dir", default="docs/images", help="folder for the few pictures worth committing")
+    lb.add_argument("--checkpoints", help="folder with tg.pt / ag.pt (default: the shipped checkpoints)")
+    lb.add_argument("--chois", help="CHOIS-style weights (default: assets/checkpoints/chois.pt, runs/chois/ema.pt)")
+    lb.add_argument("--guidance", choices=("on", "off", "default"), default="default",
+                    help="AG guidance of the DecHOI rows (default: the guidance room's measured default)")
+    lb.add_argument("--name", default="table4", help="report file stem")
+    lb.set_defaults(func=_long_bench)
+
     cmp_ = sub.add_parser("compare", help="compare benchmark runs (predictors, risk maps) on their shared scenarios")
     cmp_.add_argument("--out", default="docs/results", help="folder holding the runs' NAME_episodes.csv")
     cmp_.add_argument("--runs", nargs="+", required=True, help="run names (the --name of each 'plan bench')")
@@ -100,6 +129,35 @@ def _bench(args: argparse.Namespace) -> int:
               f" re-plan {s['replan_ms_median']:.1f}/{s['replan_ms_p95']:.1f} ms wall,"
               f" {s['replan_cpu_ms_median']:.1f}/{s['replan_cpu_ms_p95']:.1f} ms CPU (median/p95)")
     print(f"wrote {args.out}/{args.name}.md ({res['wall_s']:.0f} s)")
+    return 0
+
+
+def _long_bench(args: argparse.Namespace) -> int:
+    from dechoi_ros.errors import DechoiError
+    from dechoi_ros.planning.long_bench import LongBenchConfig, run_long_benchmark
+
+    single, multi = args.single, args.multi
+    if args.scenarios is not None:
+        if args.scenarios < 1:
+            raise DechoiError(f"--scenarios must be at least 1, got {args.scenarios}")
+        total = single + multi
+        single = min(single, max(1, round(args.scenarios * single / total))) if total else 0
+        multi = min(multi, args.scenarios - single)
+    if args.steps < 1:
+        raise DechoiError(f"--steps must be at least 1, got {args.steps}")
+    cfg = LongBenchConfig(n_single=single, n_multi=multi, predictor=args.predictor, sampler=args.sampler,
+                          steps=args.steps, obj=args.object, instruction=args.instruction, pace=args.pace,
+                          overlap=args.overlap, batch_size=args.batch, vertex_stride=args.vertex_stride,
+                          seed0=args.seed, n_png=args.pngs, n_gif=args.gifs, n_images=args.images,
+                          checkpoints=args.checkpoints, chois=args.chois, media_dir=args.media,
+                          images_dir=args.images_dir, name=args.name, guidance=args.guidance)
+    res = run_long_benchmark(args.out, cfg)
+    for s in res["summary"]:
+        print(f"{s['table']:17s} {s['method']:24s} T_e {s['T_e']:.1f} cm  FS {s['FS']:.2f}  C_% {s['C_%']:.1f}"
+              f"  P_o->s {s['P_o->s']:.2f}  P_h->s {s['P_h->s']:.2f}  success {s['success_rate']:.1%}")
+    for m, note in res["notes"].items():
+        print(f"{m}: {note}")
+    print(f"wrote {args.out}/{args.name}.md ({res['timings']['total_s']:.0f} s)")
     return 0
 
 

@@ -38,8 +38,13 @@ def plot_grid(grid: SceneGrid, out: str | Path, raw: SceneGrid | None = None, ti
 
 
 def plot_episode(grid: SceneGrid, result, out: str | Path, raw: SceneGrid | None = None,
-                 title: str = "DynaPlan episode", static_result=None) -> Path:
-    """PNG of an episode: static plan, executed path, counterpart tracks, predictions and re-plan points."""
+                 title: str = "DynaPlan episode", static_result=None,
+                 motion: dict[str, np.ndarray] | None = None) -> Path:
+    """PNG of an episode: static plan, executed path, counterpart tracks, predictions and re-plan points.
+
+    ``motion`` (label -> (N, 2+) world xy) overlays synthesized paths, e.g. the object centroid and pelvis
+    of a long sequence along the plan.
+    """
     from matplotlib.lines import Line2D
 
     fig, ax, plt = _figure(grid, raw, title)
@@ -78,6 +83,10 @@ def plot_episode(grid: SceneGrid, result, out: str | Path, raw: SceneGrid | None
         Line2D([], [], ls="", marker="o", mfc="none", color="tab:red", label="wait"),
         Line2D([], [], ls="", marker="X", color="0.3", label="static plan's first collision"),
     ]
+    for (label, xy), colour in zip((motion or {}).items(), ("tab:cyan", "tab:purple", "tab:brown")):
+        xy = np.asarray(xy)
+        ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.1, alpha=0.9)
+        handles.append(Line2D([], [], color=colour, lw=1.1, label=label))
     ox, oy = grid.origin_xy
     ax.set_xlim(ox, ox + grid.shape[1] * grid.resolution)
     ax.set_ylim(oy, oy + grid.shape[0] * grid.resolution)

@@ -1,0 +1,161 @@
+"""Many independent windows in one generator call: the long-sequence benchmark's workhorse.
+
+:func:`synthesize_batch` does what :func:`~dechoi_ros.synthesis.api.synthesize`
+does for one request (start features and BPS in the request's canonical window
+frame, goal mapped into it, generation, features back to a world-frame
+:class:`Interaction`), but for a list of requests with different starts,
+objects and goals, so window k of every scenario shares one batched sampler
+run (measured on this machine: one DPM-10 window costs 0.7 s alone, 0.28 s
+in a batch of 32; larger batches gain nothing).
+
+A window generator turns canonical start features (metres) and goals into
+generated features (metres) and the paths the motion followed:
+
+* :class:`DecHOIWindows` — TG then AG (:class:`~dechoi_ros.models.pipeline.DecHOIPipeline`),
+  with an optional AG guidance hook (``ag_x0_hook``);
+* :class:`ChoisWindows` — the CHOIS-style single network (start frame + goal only).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+import torch
+
+from dechoi_ros.data import canonical
+from dechoi_ros.data.layout import OBJ_POS, ROOT_POS, WINDOW
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.synthesis.interaction import Interaction
+from dechoi_ros.synthesis.request import SynthesisRequest
+
+#: Windows per generator call; 32 is where batching stops paying on 2 CPU cores.
+DEFAULT_BATCH = 32
+
+
+class WindowGenerator(Protocol):
+    """Generates windows from canonical start features and goals (all metres)."""
+
+    name: str
+
+    def generate(self, start_metric: torch.Tensor, goal_metric: torch.Tensor, bps: torch.Tensor, texts: list[str],
+                 sampler: str, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """(features (B, T, 216) metres, paths (B, T, 6) metres: object centroid then root)."""
+
+
+class DecHOIWindows:
+    """TG + AG of a :class:`DecHOIPipeline`.
+
+    ``guidance`` (a :class:`~dechoi_ros.guidance.GuidanceConfig`, or None for none) builds the AG
+    guidance hook for each batch, as :func:`synthesize` does for a request; ``ag_x0_hook`` (a ready
+    ``hook(x0, x_t, t) -> x0``) overrides it.
+    """
+
+    def __init__(self, pipeline, guidance=None, ag_x0_hook: Callable | None = None, name: str = "DecHOI") -> None:
+        self.pipeline, self.guidance, self.ag_x0_hook, self.name = pipeline, guidance, ag_x0_hook, name
+
+    @property
+    def text_encoder(self):
+        return self.pipeline.text_encoder
+
+    def generate(self, start_metric, goal_metric, bps, texts, sampler, steps, seed):
+        from dechoi_ros.synthesis.api import _denormalize_paths
+
+        pipe = self.pipeline
+        hook = self.ag_x0_hook
+        if hook is None and self.guidance is not None:
+            from dechoi_ros.guidance import make_guidance_hook
+
+            hook = make_guidance_hook(pipe.ag, bps, self.guidance)
+        out = pipe.generate(pipe.normalize(start_metric), goal_metric, bps, texts, sampler=sampler, steps=steps,
+                            seed=seed, goal_in_metres=True, ag_x0_hook=hook)
+        return (out["features_metric"].detach().cpu().double().numpy(), _denormalize_paths(pipe, out["tg_paths"]))
+
+
+class ChoisWindows:
+    """The CHOIS-style baseline: one 216-channel network conditioned on the start frame and the goal."""
+
+    def __init__(self, generator, text_encoder, name: str = "CHOIS-style") -> None:
+        if getattr(generator, "kind", None) != "chois":
+            raise DechoiError(f"ChoisWindows needs a generator of kind 'chois', got {getattr(generator, 'kind', None)!r}")
+        if generator.denoiser.config.text_dim != text_encoder.dim:
+            raise DechoiError(f"CHOIS-style weights expect {generator.denoiser.config.text_dim}-d text features, "
+                              f"encoder gives {text_encoder.dim}")
+        self.gen, self.text_encoder, self.name = generator.eval(), text_encoder, name
+
+    def generate(self, start_metric, goal_metric, bps, texts, sampler, steps, seed):
+        from dechoi_ros.diffusion.masks import start_goal_mask
+        from dechoi_ros.diffusion.schedule import make_sampler
+
+        gen = self.gen
+        b = start_metric.shape[0]
+        lo, hi = gen.feat_lo[OBJ_POS], gen.feat_hi[OBJ_POS]
+        cond = torch.zeros(b, WINDOW, gen.feat_lo.shape[0])
+        cond[:, 0] = gen.normalize(start_metric)
+        cond[:, -1, OBJ_POS] = (torch.as_tensor(goal_metric, dtype=torch.float32) - lo) / (hi - lo) * 2 - 1
+        g = torch.Generator().manual_seed(int(seed))
+        with torch.no_grad():
+            x = gen.sample(cond, bps, self.text_encoder.encode(texts), make_sampler(sampler, steps), g,
+                           mask=start_goal_mask(WINDOW))
+        feats = gen.denormalize(x).detach().cpu().double().numpy()
+        return feats, np.concatenate([feats[..., OBJ_POS], feats[..., ROOT_POS]], axis=-1)
+
+
+@dataclass
+class _Prepared:
+    request: SynthesisRequest
+    mesh: object
+    record: dict
+    sample: dict
+    goal_world: np.ndarray
+    goal_canon: np.ndarray
+
+
+def prepare(request: SynthesisRequest, body_model=None, mesh=None) -> _Prepared:
+    """A request's start record, canonical start sample and goal, exactly as :func:`synthesize` builds them."""
+    from dechoi_ros.data.features import window_sample
+    from dechoi_ros.objects.catalog import resolve_object
+    from dechoi_ros.synthesis.api import goal_centroid, start_record
+
+    mesh = resolve_object(request.object) if mesh is None else mesh
+    record = start_record(request, mesh, body_model)
+    sample = window_sample(record, mesh, 0, length=1)
+    yaw, offset = float(sample["yaw"]), np.asarray(sample["offset"])
+    start_centroid = canonical.invert_points(sample["features"][0, OBJ_POS], yaw, offset)
+    goal_world = goal_centroid(request, start_centroid)
+    return _Prepared(request, mesh, record, sample, goal_world, canonical.apply_to_points(goal_world, yaw, offset))
+
+
+def synthesize_batch(requests: Sequence[SynthesisRequest], windows: WindowGenerator, sampler: str = "dpm",
+                     steps: int = 10, seed: int = 0, batch_size: int = DEFAULT_BATCH, body_model=None,
+                     meshes: dict | None = None) -> list[Interaction]:
+    """One world-frame Interaction per request, generated ``batch_size`` at a time (seed + chunk index).
+
+    ``meshes`` (object name -> mesh) avoids rebuilding catalog meshes for every window.
+    """
+    from dechoi_ros.synthesis.api import _to_interaction
+
+    if not requests:
+        return []
+    meshes = {} if meshes is None else meshes
+    prepared = []
+    for req in requests:
+        if req.object not in meshes:
+            from dechoi_ros.objects.catalog import resolve_object
+
+            meshes[req.object] = resolve_object(req.object)
+        prepared.append(prepare(req, body_model, meshes[req.object]))
+    results: list[Interaction] = []
+    for c, s in enumerate(range(0, len(prepared), batch_size)):
+        chunk = prepared[s:s + batch_size]
+        start = torch.as_tensor(np.stack([p.sample["features"][0] for p in chunk]), dtype=torch.float32)
+        bps = torch.as_tensor(np.stack([p.sample["bps"] for p in chunk]), dtype=torch.float32)
+        goal = torch.as_tensor(np.stack([p.goal_canon for p in chunk]), dtype=torch.float32)
+        feats, paths = windows.generate(start, goal, bps, [p.request.instruction for p in chunk], sampler, steps,
+                                        seed + c)
+        for i, p in enumerate(chunk):
+            item = _to_interaction(p.request, p.mesh, feats[i], paths[i], float(p.sample["yaw"]),
+                                   np.asarray(p.sample["offset"]), p.sample["obj_rot0"], p.record, p.goal_world)
+            item.metadata.update({"sampler": sampler, "steps": steps, "seed": seed + c, "generator": windows.name})
+            results.append(item)
+    return results
