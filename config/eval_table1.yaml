@@ -15,5 +15,8 @@ body_model: ""               # "" = $DECHOI_SMPLX_MODEL or the shipped mannequin
 sampler: dpm
 steps: null                  # null = the sampler's default (dpm 20)
 seeds: [0]
-batch_size: 32
+batch_size: 32               # windows per sampling batch
+workers: 1                   # metric worker processes (2 on an otherwise idle 2-core machine)
+guidance: false              # AG reconstruction guidance on linear/dechoi/oracle: false, true (defaults) or a
+                             # mapping of dechoi_ros.guidance.GuidanceConfig fields, e.g. {iterations: 3}
 out_dir: docs/results

@@ -27,3 +27,21 @@ def test_unknown_method_is_rejected(tmp_path, capsys):
 def test_sanity_needs_exactly_one_source(capsys):
     assert main(["eval", "sanity"]) == 2
     assert "exactly one" in capsys.readouterr().err
+
+
+def test_speed_and_guidance_options_parse():
+    parser = build_parser()
+    args = parser.parse_args(["eval", "table1", "--workers", "2", "--batch-size", "64", "--guidance"])
+    assert args.workers == 2 and args.batch_size == 64 and args.guidance is True
+    assert parser.parse_args(["eval", "table2", "--no-guidance"]).guidance is False
+    assert parser.parse_args(["eval", "table2"]).guidance is None  # the config decides
+
+
+def test_guidance_flag_keeps_the_config_mapping(tmp_path):
+    from dechoi_ros.cli.eval import _guidance
+
+    cfg = tmp_path / "t.yaml"
+    cfg.write_text("guidance: {iterations: 2}\n")
+    assert _guidance(True, str(cfg)) == {"iterations": 2}
+    assert _guidance(False, str(cfg)) is False and _guidance(None, str(cfg)) is None
+    assert _guidance(True, str(tmp_path / "missing.yaml")) is True

@@ -54,3 +54,17 @@ def test_sequence_arrays_reproduce_the_features(windows, body):
     nv = len(geo.points) - 2048
     assert np.allclose(seq["obj_vertices"][:, :nv].mean(1), f[:, OBJ_POS], atol=1e-4)
     assert np.allclose(np.linalg.det(seq["obj_rot"]), 1.0, atol=1e-6)
+
+
+def test_negative_region_bounds_every_negative_sdf_value():
+    """Outside ObjectGeometry.bounds the trilinear SDF is never negative (so skipping those points is exact),
+    and the region is much smaller than the grid box."""
+    geo = object_geometry("smallbox", None)
+    lo, hi = geo.bounds
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(geo.sdf.origin - 0.05, geo.sdf.upper + 0.05, size=(200_000, 3))
+    values = geo.sdf.query(pts)
+    outside = ~np.all((pts >= lo) & (pts <= hi), axis=1)
+    assert (values < 0).any() and outside.any()
+    assert values[outside].min() >= 0
+    assert np.prod(hi - lo) < 0.6 * np.prod(geo.sdf.upper - geo.sdf.origin)

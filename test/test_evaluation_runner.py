@@ -111,3 +111,55 @@ def test_fixture_round_trip_is_exact_to_the_quantisation_step(windows, tmp_path)
     again = TestWindows.load_fixture(path)
     assert np.abs(again.features - windows.features).max() < 1e-4
     assert again.obj_mesh == windows.obj_mesh and again.text == windows.text
+
+
+def test_guidance_option_changes_only_the_guided_rows(windows, gens):
+    from dechoi_ros.evaluation.methods import GUIDED_METHODS
+
+    args = (gens, windows.features, windows.bps, windows.text, "ddim", 2)
+    plain = generate("dechoi", *args, seed=0)
+    off = generate("dechoi", *args, seed=0, guidance={"iterations": 0})
+    guided = generate("dechoi", *args, seed=0, guidance={})
+    assert np.array_equal(plain, off)  # a guidance that does nothing leaves the samples alone
+    assert np.abs(guided - plain).max() > 1e-4
+    assert "chois" not in GUIDED_METHODS
+    assert np.array_equal(generate("chois", *args, seed=0), generate("chois", *args, seed=0, guidance={}))
+
+
+def test_guidance_setting_is_validated_in_one_line(tmp_path):
+    from dechoi_ros.errors import DechoiError
+
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("guidance: {step_size: -1}\n")
+    with pytest.raises(DechoiError, match="step_size"):
+        TableConfig.from_yaml(cfg)
+    cfg.write_text("workers: 0\n")
+    with pytest.raises(DechoiError, match="workers"):
+        TableConfig.from_yaml(cfg)
+    assert TableConfig(guidance=True).guidance_options()["iterations"] >= 1
+    assert TableConfig().guidance_options() is None
+
+
+def test_chois_row_uses_its_own_normalisation_and_the_start_goal_mask(windows, gens):
+    """Samples honour the start frame and goal in the CHOIS generator's own units, nothing else."""
+    out = generate("chois", gens, windows.features, windows.bps, windows.text, "ddim", 2, seed=0)
+    f = windows.features
+    assert np.allclose(out[:, 0], f[:, 0], atol=1e-4)
+    assert np.allclose(out[:, -1, OBJ_POS], f[:, -1, OBJ_POS], atol=1e-4)
+    assert np.abs(out[:, 1:-1, OBJ_POS] - f[:, 1:-1, OBJ_POS]).max() > 0.01  # paths are not given
+
+
+@pytest.mark.slow
+def test_worker_processes_score_exactly_like_the_main_process(windows):
+    from dechoi_ros.evaluation.scoring import WindowJob, WindowScorer
+
+    jobs = [WindowJob(windows.features[i][::-1].copy(), windows.features[i], windows.meta(i), windows.obj_mesh[i],
+                      None) for i in range(2)]
+    with WindowScorer(1) as one, WindowScorer(2) as two:
+        for job in jobs:
+            one.submit(job)
+            two.submit(job)
+        a, b = one.collect(), two.collect()
+    for (ma, ja, _), (mb, jb, _) in zip(a, b):
+        assert np.array_equal(ja, jb)
+        assert all(ma[k] == mb[k] or (np.isnan(ma[k]) and np.isnan(mb[k])) for k in ma)

@@ -103,3 +103,33 @@ def test_with_the_object_sdf_grid_of_a_box():
     verts = _world(np.broadcast_to(local, (2, 3, 3)), rot, trans)
     value = penetration(verts, rot, trans, grid.query, bounds=(grid.origin, grid.upper))
     assert value == pytest.approx((0.05 + 0.03) / 3, abs=1e-3)
+
+
+def test_one_pass_for_several_vertex_sets_equals_separate_calls():
+    from dechoi_ros.metrics import penetrations
+
+    rng = np.random.default_rng(3)
+    verts = rng.uniform(-1, 1, size=(5, 300, 3))
+    rot = Rotation.random(5, random_state=3).as_matrix()
+    trans = rng.normal(scale=0.1, size=(5, 3))
+    hands = np.arange(0, 300, 7)
+    sdf = sphere_sdf(0.6)
+    box = (-np.full(3, 0.6), np.full(3, 0.6))
+    both = penetrations(verts, rot, trans, sdf, {"hand": hands, "body": None}, obj_scale=0.8, bounds=box)
+    assert both["hand"] == pytest.approx(penetration(verts, rot, trans, sdf, hands, obj_scale=0.8), rel=1e-12)
+    assert both["body"] == pytest.approx(penetration(verts, rot, trans, sdf, None, obj_scale=0.8), rel=1e-12)
+    assert both["hand"] > 0 and both["body"] > 0
+
+
+def test_box_with_an_unbounded_side_gives_the_same_result():
+    """A half-open box (the SDF is negative down to z = -inf) skips only points it may skip."""
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-1.5, 1.5, size=(3, 500, 3))
+
+    def slab(p):  # solid below z = 0.2 inside |x|, |y| < 0.5
+        return box_sdf(np.array([0.5, 0.5, 50.0]))(p - np.array([0.0, 0.0, -49.8]))
+
+    full = penetration(pts, None, None, slab)
+    half_open = penetration(pts, None, None, slab,
+                            bounds=(np.array([-0.5, -0.5, -np.inf]), np.array([0.5, 0.5, 0.2])))
+    assert full > 0 and half_open == pytest.approx(full, rel=1e-12)

@@ -50,6 +50,12 @@ def register(subparsers) -> None:
         tab.add_argument("--steps", type=int)
         tab.add_argument("--seeds", help="comma-separated seeds")
         tab.add_argument("--limit", type=int, help="first N windows only")
+        tab.add_argument("--batch-size", type=int, dest="batch_size", help="windows per sampling batch")
+        tab.add_argument("--workers", type=int,
+                         help="metric worker processes scoring while the next batch samples (default: config, 1)")
+        tab.add_argument("--guidance", action=argparse.BooleanOptionalAction, default=None,
+                         help="AG reconstruction guidance (dechoi_ros.guidance defaults) on the linear, dechoi "
+                              "and oracle rows; settings: the config's guidance mapping")
         tab.add_argument("--out-dir", dest="out_dir", help="where the Markdown/CSV/plots go")
         tab.add_argument("--name", help="file stem of the outputs (default: the config's name)")
         tab.add_argument("--title", help="table title (default: the config's)")
@@ -89,6 +95,21 @@ def _sanity(args: argparse.Namespace) -> int:
     return 0
 
 
+def _guidance(flag: bool | None, config: str | None):
+    """--guidance keeps a mapping the config gives (else the defaults); --no-guidance turns it off."""
+    if flag is None:
+        return None
+    if not flag:
+        return False
+    if config and Path(config).is_file():
+        import yaml
+
+        value = (yaml.safe_load(Path(config).read_text()) or {}).get("guidance")
+        if isinstance(value, dict):
+            return value
+    return True
+
+
 def _table(args: argparse.Namespace) -> int:
     from dechoi_ros.evaluation.runner import TableConfig, run_table
 
@@ -97,8 +118,9 @@ def _table(args: argparse.Namespace) -> int:
                                 checkpoints=args.checkpoints, tg=args.tg, ag=args.ag, chois=args.chois, evaluator=args.evaluator,
                                 methods=split(args.methods), sampler=args.sampler, steps=args.steps,
                                 seeds=split(args.seeds, int), limit=args.limit, out_dir=args.out_dir,
-                                name=args.name, title=args.title)
-    result = run_table(cfg)
+                                name=args.name, title=args.title, batch_size=args.batch_size,
+                                workers=args.workers, guidance=_guidance(args.guidance, args.config))
+    result = run_table(cfg, command=_command())
     print(Path(result.paths["markdown"]).read_text())
     for kind, path in result.paths.items():
         print(f"wrote {kind}: {path}")

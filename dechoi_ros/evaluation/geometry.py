@@ -44,7 +44,31 @@ class ObjectGeometry:
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.sdf.origin, self.sdf.upper
+        """Rest-frame box outside which the grid SDF is never negative (the penetration metrics skip
+        points outside it): the cells touching a node with a negative value. A trilinear value is a
+        convex combination of its cell's 8 nodes, so a point outside every such cell reads >= 0; the
+        box is far tighter than the grid, whose 0.1 m margin is all positive."""
+        return negative_region(self.sdf)
+
+
+def negative_region(sdf) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the grid cells of an ``ObjectSDF`` that touch a negative node (the whole grid box,
+    extended without limit on a side the negative nodes reach, if they reach it; empty box at the
+    origin if no node is negative)."""
+    cached = getattr(sdf, "_negative_region", None)
+    if cached is not None:
+        return cached
+    nodes = np.argwhere(sdf.values < 0)
+    if len(nodes) == 0:
+        region = (np.asarray(sdf.origin, float), np.asarray(sdf.origin, float))
+    else:
+        shape = np.asarray(sdf.values.shape)
+        lo_idx, hi_idx = nodes.min(axis=0) - 1, nodes.max(axis=0) + 1
+        lo = np.where(lo_idx <= 0, -np.inf, sdf.origin + lo_idx * sdf.cell_size)
+        hi = np.where(hi_idx >= shape - 1, np.inf, sdf.origin + hi_idx * sdf.cell_size)
+        region = (lo, hi)
+    sdf._negative_region = region
+    return region
 
 
 @lru_cache(maxsize=128)
@@ -87,7 +111,7 @@ def sequence_arrays(features_metric: np.ndarray, meta: dict, geometry: ObjectGeo
     rot, centroid = mot["obj_rot"], mot["obj_centroid"]
     scale = float(meta["obj_scale"])
     trans = centroid - scale * rot @ geometry.vertex_mean
-    obj_points = scale * np.einsum("tij,nj->tni", rot, geometry.points) + trans[:, None]
+    obj_points = scale * np.matmul(geometry.points[None], rot.transpose(0, 2, 1)) + trans[:, None]  # R_t v
     out = {"joints": np.asarray(joints, np.float64), "obj_vertices": obj_points, "obj_rot": rot,
            "obj_trans": trans, "obj_centroid": centroid, "obj_scale": np.full(len(rot), scale)}
     if with_vertices:

@@ -9,6 +9,10 @@
 * ``dechoi``: trajectory generator then action generator.
 * ``oracle``: the action generator on the ground-truth object and root paths.
 
+The CHOIS-style row normalises with its own checkpoint's ranges and samples under the
+start + goal mask (:func:`start_goal_mask`), exactly as it was trained; the DecHOI rows use
+the pipeline's (AG) ranges.
+
 All generation is batched; inputs are the normalised start frame and goal of each
 window, exactly what the synthesis API gives the generators.
 """
@@ -40,6 +44,7 @@ class Generators:
     pipe: object | None = None    # DecHOIPipeline
     chois: object | None = None   # a Generator over all 216 channels conditioned on start + goal
     text_encoder: object | None = None
+    chois_text_encoder: object | None = None  # when the CHOIS-style weights were trained with another encoder
 
     def missing_reason(self, method: str) -> str | None:
         """Why ``method`` cannot run, or None."""
@@ -71,10 +76,22 @@ def linear_paths_metric(features_metric: np.ndarray) -> np.ndarray:
     return np.concatenate([obj, root], axis=-1)
 
 
+#: Rows whose motions come from the action generator, so AG guidance can apply to them.
+GUIDED_METHODS = ("linear", "dechoi", "oracle")
+
+
 def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np.ndarray, texts: list[str],
              sampler: str, steps: int | None, seed: int, batch_size: int = 32,
-             progress: Callable[[int], None] | None = None) -> np.ndarray:
-    """Features (N, T, 216) in metres produced by ``method`` for the given ground-truth windows."""
+             progress: Callable[[int], None] | None = None, guidance: dict | None = None,
+             rest_offsets: np.ndarray | None = None,
+             on_batch: Callable[[slice, np.ndarray], None] | None = None) -> np.ndarray:
+    """Features (N, T, 216) in metres produced by ``method`` for the given ground-truth windows.
+
+    ``guidance`` (a dict of :class:`dechoi_ros.guidance.GuidanceConfig` fields, ``{}`` = its
+    defaults; None = off) adds the AG reconstruction guidance hook to the rows in
+    :data:`GUIDED_METHODS`, with the windows' ``rest_offsets`` (N, 24, 3) when given.
+    ``on_batch(slice, features)`` sees each finished batch (to score it while the next is sampled).
+    """
     reason = gens.missing_reason(method)
     if reason:
         raise DechoiError(f"method {method}: {reason}")
@@ -82,12 +99,16 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
         raise DechoiError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     gt = np.asarray(features_metric, np.float32)
     if method == "gt":
+        out = gt.copy()
         if progress is not None:
             progress(len(gt))
-        return gt.copy()
+        if on_batch is not None:
+            for s in range(0, len(gt), batch_size):
+                on_batch(slice(s, s + batch_size), out[s:s + batch_size])
+        return out
     from dechoi_ros.diffusion.schedule import make_sampler
 
-    encoder = gens.encoder()
+    encoder = (gens.chois_text_encoder or gens.encoder()) if method == "chois" else gens.encoder()
     out = np.empty_like(gt)
     for s in range(0, len(gt), batch_size):
         sl = slice(s, s + batch_size)
@@ -117,10 +138,19 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
                 lin = metric.clone()
                 lin[..., list(TRAJ_CHANNELS)] = torch.as_tensor(linear_paths_metric(gt[sl]), dtype=lin.dtype)
                 paths = pipe.normalize(lin)[..., list(TRAJ_CHANNELS)]
+            hook = None
+            if guidance is not None and method in GUIDED_METHODS:
+                from dechoi_ros.guidance import make_guidance_hook
+
+                offsets = None if rest_offsets is None else torch.as_tensor(np.asarray(rest_offsets[sl], np.float32))
+                hook = make_guidance_hook(pipe.ag, batch_bps, dict(guidance), offsets)
             res = pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], batch_bps, list(texts[sl]), sampler=sampler,
-                                steps=steps, seed=batch_seed, trajectories=paths, text_features=text)
+                                steps=steps, seed=batch_seed, trajectories=paths, text_features=text,
+                                ag_x0_hook=hook)
             feats = res["features_metric"]
         out[sl] = feats.detach().cpu().numpy()
         if progress is not None:
             progress(len(metric))
+        if on_batch is not None:
+            on_batch(sl, out[sl])
     return out

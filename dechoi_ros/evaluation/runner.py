@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.evaluation.methods import METHODS, Generators, generate
+from dechoi_ros.evaluation.methods import GUIDED_METHODS, METHODS, Generators, generate
 from dechoi_ros.evaluation.options import load_options
 from dechoi_ros.evaluation.testset import TestWindows
 
@@ -45,7 +45,11 @@ class TableConfig:
     steps: int | None = None
     seeds: list[int] = field(default_factory=lambda: [0])
     batch_size: int = 32
+    workers: int = 1                     # metric worker processes (spawn) scoring while the next batch samples
+    guidance: Any = False                # AG reconstruction guidance on linear/dechoi/oracle: false, true or
+                                         # a mapping of dechoi_ros.guidance.GuidanceConfig fields
     out_dir: str = "docs/results"
+    notes: list[str] = field(default_factory=list)  # extra lines stated under the table (e.g. the data's origin)
 
     @classmethod
     def from_yaml(cls, path: str | Path | None, **overrides: Any) -> "TableConfig":
@@ -54,7 +58,25 @@ class TableConfig:
         bad = [m for m in cfg.methods if m not in METHODS]
         if bad:
             raise DechoiError(f"{path}: unknown method(s) {', '.join(bad)}; choose from {', '.join(METHODS)}")
+        if isinstance(cfg.workers, bool) or not isinstance(cfg.workers, int) or cfg.workers < 1:
+            raise DechoiError(f"{path}: workers must be a positive integer, got {cfg.workers!r}")
+        cfg.guidance_options()  # fail now, with one line, on a bad guidance setting
         return cfg
+
+    def guidance_options(self) -> dict | None:
+        """The guidance settings for :func:`generate` (None = off), validated against GuidanceConfig."""
+        g = self.guidance
+        if g is None or g is False:
+            return None
+        if g is True:
+            g = {}
+        if not isinstance(g, dict):
+            raise DechoiError(f"evaluation guidance must be false, true or a mapping of settings, got {g!r}")
+        try:
+            from dechoi_ros.guidance import GuidanceConfig
+        except ImportError as err:
+            raise DechoiError(f"evaluation guidance needs dechoi_ros.guidance ({err})") from None
+        return GuidanceConfig.from_dict(g).to_dict()
 
 
 @dataclass
@@ -95,43 +117,44 @@ def load_generators(cfg: TableConfig, text_encoder=None) -> tuple[Generators, di
         missing["dechoi"] = f"no DecHOI weights at {tg_path} and {ag_path}"
     chois = None
     chois_path = Path(cfg.chois) if cfg.chois else base / "chois.pt"
+    chois_encoder = None
     if chois_path.is_file():
         chois, meta = load_generator(chois_path)
-        loaded["chois"] = f"{chois_path} (step {meta.get('step', '?')})"
+        loaded["chois"] = f"{chois_path} (step {meta.get('step', '?')}, {float(meta.get('wall_s', 0)) / 60:.0f} min)"
+        chois_name = meta.get("train_config", {}).get("text_encoder", "minilm")
+        if text_encoder is None or getattr(text_encoder, "name", chois_name) != chois_name:
+            from dechoi_ros.text import get_text_encoder
+
+            chois_encoder = get_text_encoder(chois_name)
+            if text_encoder is None:
+                text_encoder = chois_encoder
     else:
         missing["chois"] = (f"no CHOIS-style weights at {chois_path}: train them with "
                             "`dechoi train chois --config config/train_chois.yaml` and export the run")
-    return Generators(pipe, chois, text_encoder), loaded, missing
+    return Generators(pipe, chois, text_encoder, chois_encoder), loaded, missing
 
 
-def _evaluate_windows(pred: np.ndarray, windows: TestWindows, body, hand_index, progress=None) -> tuple[list, np.ndarray]:
-    """Per-window metrics and body-model joints (N, T, 24, 3) of predicted features (N, T, 216) metres."""
-    from dechoi_ros.evaluation.geometry import object_geometry, sequence_arrays
-    from dechoi_ros.metrics import evaluate_sequence
+def _score_jobs(windows: TestWindows, pred: np.ndarray, sl: slice, body_model: str, is_gt: bool):
+    """The :class:`WindowJob` of each window of ``sl`` (``pred`` holds that slice's features)."""
+    from dechoi_ros.evaluation.scoring import WindowJob
 
-    results, joints = [], np.empty((len(windows), pred.shape[1], 24, 3), np.float32)
-    for i in range(len(windows)):
-        geo = object_geometry(windows.obj_mesh[i], windows.data_dir)
-        meta = windows.meta(i)
-        p = sequence_arrays(pred[i], meta, geo, body, with_vertices=True)
-        g = sequence_arrays(windows.features[i], meta, geo, body, with_vertices=False)
-        results.append(evaluate_sequence(p, g, geo.sdf.query, hand_index, sdf_bounds=geo.bounds))
-        joints[i] = p["joints"]
-        if progress is not None:
-            progress(1)
-    return results, joints
+    for k, i in enumerate(range(*sl.indices(len(windows)))):
+        yield WindowJob(pred[k], windows.features[i], windows.meta(i), windows.obj_mesh[i], windows.data_dir,
+                        body_model, pred_is_gt=is_gt)
 
 
 def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Generators | None = None,
-              evaluator=None, progress: bool = True, write: bool = True) -> TableResult:
-    """Compute every row of ``cfg`` and (``write``) save Markdown, CSV, JSON and bar plots under ``cfg.out_dir``."""
+              evaluator=None, progress: bool = True, write: bool = True, command: str | None = None) -> TableResult:
+    """Compute every row of ``cfg`` and (``write``) save Markdown, CSV, JSON and bar plots under ``cfg.out_dir``.
+
+    ``command`` (the command line that ran it) is stated in the notes."""
     import torch
     from tqdm import tqdm
 
     from dechoi_ros.body.body_model import BodyModel
     from dechoi_ros.evaluation.embed import embed_motions, embed_texts
     from dechoi_ros.evaluation.sanity import mean_r_precision
-    from dechoi_ros.evaluation.skinning import SparseSkinning
+    from dechoi_ros.evaluation.scoring import WindowScorer
     from dechoi_ros.metrics import Table1Row, diversity, fid
     from dechoi_ros.models.evaluator import EVALUATOR_PATH, load_evaluator
 
@@ -150,8 +173,7 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
         evaluator, ev_meta = load_evaluator(cfg.evaluator or None)
         loaded["evaluator"] = f"{cfg.evaluator or EVALUATOR_PATH} (step {ev_meta.get('best', {}).get('step', '?')})"
     body_model = BodyModel.load(cfg.body_model or None)
-    body = SparseSkinning(body_model)
-    hand_index = body_model.vertex_sets["hands"]
+    guidance = cfg.guidance_options()
     text_emb = embed_texts(evaluator, windows.text)  # the evaluator reads MiniLM, whatever the generators use
 
     rows, notes, per_seq, timings = [], [], {}, {}
@@ -159,47 +181,72 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
     total = sum(len(windows) * (1 if m == "gt" else len(cfg.seeds)) for m in set(cfg.methods) | {"gt"}
                 if gens.missing_reason(m) is None)
     bar = tqdm(total=2 * total, desc=cfg.name, unit="window", disable=not progress)
-    for method in ["gt"] + [m for m in cfg.methods if m != "gt"]:
-        label = METHODS[method]
-        reason = gens.missing_reason(method)
-        if reason:
-            reason = missing.get(method, missing.get("dechoi") if method in ("linear", "oracle") else None) or reason
+    scorer = WindowScorer(cfg.workers)
+    stage = {k: 0.0 for k in ("geometry_s", "body_s", "metrics_s")}
+    try:
+        for method in ["gt"] + [m for m in cfg.methods if m != "gt"]:
+            label = METHODS[method]
+            reason = gens.missing_reason(method)
+            if reason:
+                reason = missing.get(method, missing.get("dechoi") if method in ("linear", "oracle") else None) or reason
+                if method in cfg.methods:
+                    rows.append(Table1Row(method=label))
+                    notes.append(f"{label}: not measured - {reason}.")
+                continue
+            seeds = [0] if method == "gt" else list(cfg.seeds)
+            t_row = time.time()
+            seq_metrics, r_prec, fids, divs = [], [], [], []
+            t_gen = 0.0
+            row_stage = {k: 0.0 for k in stage}
+            guide = guidance if method in GUIDED_METHODS else None
+            for seed in seeds:
+                def score(sl, feats, _gt=(method == "gt")):
+                    for job in _score_jobs(windows, feats, sl, cfg.body_model, _gt):
+                        scorer.submit(job, bar.update)
+
+                # in-process scoring happens inside on_batch, so generate's wall time includes it
+                t_score0 = time.time()
+                pred = generate(method, gens, windows.features, windows.bps, windows.text, cfg.sampler, cfg.steps,
+                                seed, cfg.batch_size, progress=bar.update, guidance=guide,
+                                rest_offsets=windows.rest_offsets, on_batch=score)
+                t1 = time.time()
+                scored = scorer.collect(bar.update)
+                res = [r[0] for r in scored]
+                joints = np.stack([r[1] for r in scored])
+                for r in scored:
+                    for k in row_stage:
+                        row_stage[k] += r[2][k]
+                emb = embed_motions(evaluator, joints)
+                if method == "gt":
+                    gt_emb = emb
+                scoring = sum(r[2]["geometry_s"] + r[2]["body_s"] + r[2]["metrics_s"] for r in scored)
+                # sampling time: the generate call minus the scoring done inside it (in-process scoring only)
+                t_gen += (t1 - t_score0) - (scoring if scorer.workers == 1 else 0.0)
+                seq_metrics += res
+                r_prec.append(mean_r_precision(text_emb, emb))
+                fids.append(max(0.0, fid(gt_emb, emb)))  # >= 0 by definition; clip round-off of fid(x, x)
+                divs.append(diversity(emb))
+            per_seq[method] = seq_metrics
+            timings[method] = {"generate_s": round(t_gen, 1), "wall_s": round(time.time() - t_row, 1),
+                               **{k: round(v, 1) for k, v in row_stage.items()}, "seeds": len(seeds)}
+            for k in stage:
+                stage[k] += row_stage[k]
             if method in cfg.methods:
-                rows.append(Table1Row(method=label))
-                notes.append(f"{label}: not measured - {reason}.")
-            continue
-        seeds = [0] if method == "gt" else list(cfg.seeds)
-        seq_metrics, r_prec, fids, divs = [], [], [], []
-        t_gen = t_eval = 0.0
-        for seed in seeds:
-            t0 = time.time()
-            pred = generate(method, gens, windows.features, windows.bps, windows.text, cfg.sampler, cfg.steps,
-                            seed, cfg.batch_size, progress=bar.update)
-            t1 = time.time()
-            res, joints = _evaluate_windows(pred, windows, body, hand_index, progress=bar.update)
-            emb = embed_motions(evaluator, joints)
-            if method == "gt":
-                gt_emb = emb
-            t_eval += time.time() - t1
-            t_gen += t1 - t0
-            seq_metrics += res
-            r_prec.append(mean_r_precision(text_emb, emb))
-            fids.append(max(0.0, fid(gt_emb, emb)))  # >= 0 by definition; clip round-off of fid(x, x)
-            divs.append(diversity(emb))
-        per_seq[method] = seq_metrics
-        timings[method] = {"generate_s": round(t_gen, 1), "metrics_s": round(t_eval, 1), "seeds": len(seeds)}
-        if method in cfg.methods:
-            rows.append(Table1Row.from_sequences(label, seq_metrics, r_prec=float(np.mean(r_prec)),
-                                                 fid=float(np.mean(fids)), div=float(np.mean(divs))))
-    bar.close()
+                rows.append(Table1Row.from_sequences(label, seq_metrics, r_prec=float(np.mean(r_prec)),
+                                                     fid=float(np.mean(fids)), div=float(np.mean(divs))))
+    finally:
+        bar.close()
+        scorer.close()
     wall = time.time() - started
     info = {
         "data": windows.source, "windows": len(windows), "methods": cfg.methods, "loaded": loaded,
         "sampler": cfg.sampler, "steps": cfg.steps, "seeds": cfg.seeds, "wall_s": round(wall, 1),
-        "timings": timings, "body_model": repr(body_model), "torch_threads": torch.get_num_threads(),
-        "python": platform.python_version(), "config": asdict(cfg),
+        "timings": timings, "stage_cpu_s": {k: round(v, 1) for k, v in stage.items()}, "workers": scorer.workers,
+        "guidance": guidance, "batch_size": cfg.batch_size, "body_model": repr(body_model),
+        "torch_threads": torch.get_num_threads(),
+        "python": platform.python_version(), "config": asdict(cfg), "command": command,
     }
-    notes = _describe(info) + notes
+    notes = _describe(info) + [str(n) for n in cfg.notes] + notes
     result = TableResult(rows, notes, per_seq, timings, info)
     if write:
         result.paths = write_table(cfg, result)
@@ -215,11 +262,19 @@ def _describe(info: dict[str, Any]) -> list[str]:
              "(one sample per window and seed; feature metrics averaged over seeds).",
              "Metrics on body-model output (" + info["body_model"] + "); distances in cm; R_prec top-3 in batches "
              "of 32 (mean of 10 shufflings), FID against the GT row's evaluator features, DIV over 300 pairs.",
-             f"Wall time: {info['wall_s'] / 60:.1f} min in total on this machine ({info['torch_threads']} torch thread); "
-             + ", ".join(f"{m}: generate {t['generate_s']:.0f} s + metrics {t['metrics_s']:.0f} s"
-                         for m, t in info["timings"].items()) + "."]
+             f"Wall time: {info['wall_s'] / 60:.1f} min in total on this machine ({info['torch_threads']} torch thread "
+             f"sampling in batches of {info['batch_size']}, {info['workers']} metric worker process(es)); per row "
+             + ", ".join(f"{m}: {t['wall_s']:.0f} s (sampling {t['generate_s']:.0f} s)" for m, t in info["timings"].items())
+             + "; scoring time summed over windows and rows: " + ", ".join(
+                 f"{k[:-2]} {v:.0f} s" for k, v in info["stage_cpu_s"].items()) + "."]
+    g = info.get("guidance")
+    lines.append("Guidance: none." if not g else
+                 f"Guidance: AG reconstruction guidance on the {', '.join(GUIDED_METHODS)} rows "
+                 f"(dechoi_ros.guidance, {', '.join(f'{k}={v}' for k, v in g.items())}).")
     for key, value in info["loaded"].items():
         lines.append(f"Weights {key}: {value}.")
+    if info.get("command"):
+        lines.append(f"Command: `{info['command']}`.")
     return lines
 
 

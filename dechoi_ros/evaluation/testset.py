@@ -40,6 +40,7 @@ class TestWindows:
     seq_name: list[str]
     data_dir: str | None = None
     source: str = ""
+    rest_offsets: np.ndarray | None = None   # (N, 24, 3) skeleton offsets (for guidance); None in fixtures
 
     def __post_init__(self) -> None:
         n = len(self.features)
@@ -62,7 +63,8 @@ class TestWindows:
         idx = np.asarray(index, dtype=np.int64)
         kw = {k: np.asarray(getattr(self, k))[idx] for k in _ARRAYS}
         kw.update({k: [getattr(self, k)[i] for i in idx] for k in _STRINGS})
-        return TestWindows(**kw, data_dir=self.data_dir, source=self.source)
+        offsets = None if self.rest_offsets is None else np.asarray(self.rest_offsets)[idx]
+        return TestWindows(**kw, data_dir=self.data_dir, source=self.source, rest_offsets=offsets)
 
     @classmethod
     def from_data_dir(cls, data_dir: str | Path, split: str = "test", mode: str = "first") -> "TestWindows":
@@ -71,7 +73,8 @@ class TestWindows:
 
         c = load_window_cache(data_dir, split, mode)
         return cls(**{k: c[k] for k in _ARRAYS}, **{k: list(c[k]) for k in _STRINGS}, data_dir=str(data_dir),
-                   source=f"{data_dir} ({split}, {mode} windows)")
+                   source=f"{data_dir} ({split}, {mode} windows)",
+                   rest_offsets=c["rest_offsets"] if "rest_offsets" in c else None)
 
     # ------------------------------------------------------------------ fixture file
     def save_fixture(self, path: str | Path) -> Path:

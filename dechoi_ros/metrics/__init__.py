@@ -10,7 +10,7 @@ from dechoi_ros.metrics.contact import (contact_labels, contact_percent, contact
                                         hand_object_distance)
 from dechoi_ros.metrics.features import diversity, fid, r_precision
 from dechoi_ros.metrics.foot import floor_height, foot_sliding
-from dechoi_ros.metrics.penetration import penetration
+from dechoi_ros.metrics.penetration import penetration, penetration_sums, penetrations
 from dechoi_ros.metrics.sequence import SEQUENCE_METRICS, aggregate_sequences, evaluate_sequence
 from dechoi_ros.metrics.table import COLUMNS, Table1Row, format_markdown, write_csv, write_markdown
 from dechoi_ros.metrics.units import CM_PER_M, to_cm
@@ -20,6 +20,6 @@ __all__ = [
     "contact_labels", "contact_percent", "contact_precision_recall_f1", "diversity",
     "evaluate_sequence", "fid", "floor_height", "foot_sliding", "format_markdown",
     "hand_object_distance", "mpjpe", "object_rotation_error", "object_translation_error",
-    "penetration", "r_precision", "root_translation_error", "start_end_object_error",
+    "penetration", "penetration_sums", "penetrations", "r_precision", "root_translation_error", "start_end_object_error",
     "to_cm", "write_csv", "write_markdown",
 ]

@@ -13,7 +13,7 @@ from dechoi_ros.metrics.condition import start_end_object_error
 from dechoi_ros.metrics.contact import (CONTACT_THRESHOLD, contact_labels, contact_percent,
                                         contact_precision_recall_f1)
 from dechoi_ros.metrics.foot import floor_height, foot_sliding
-from dechoi_ros.metrics.penetration import SdfFn, penetration
+from dechoi_ros.metrics.penetration import SdfFn, penetrations
 
 #: Keys of :func:`evaluate_sequence`'s result, in Table 1 order (values in metres / fractions).
 SEQUENCE_METRICS: tuple[str, ...] = (
@@ -45,7 +45,8 @@ def evaluate_sequence(pred: Mapping[str, np.ndarray], gt: Mapping[str, np.ndarra
     (predicted human and object) with ground-truth labels (ground-truth human and object).
     P_hand / P_body are NaN without ``pred['vertices']`` or ``sdf_fn`` (P_hand also without
     ``hand_vertex_index``). ``sdf_fn`` is the object's SDF in its rest frame; ``sdf_bounds``
-    an optional rest-frame box around the object that skips far-away vertices.
+    an optional rest-frame box outside which ``sdf_fn`` is never negative (vertices outside it are
+    skipped); P_hand and P_body come from one SDF pass over all vertices.
     Evaluating ``gt`` against itself gives the ground-truth reference row.
     """
     _check(pred, "pred")
@@ -67,11 +68,9 @@ def evaluate_sequence(pred: Mapping[str, np.ndarray], gt: Mapping[str, np.ndarra
     out["P_hand"] = out["P_body"] = float("nan")
     verts = pred.get("vertices")
     if verts is not None and sdf_fn is not None:
-        pose = (pred["obj_rot"], pred["obj_trans"])
-        kw = {"obj_scale": pred.get("obj_scale"), "bounds": sdf_bounds}
-        if hand_vertex_index is not None:
-            out["P_hand"] = penetration(verts, *pose, sdf_fn, hand_vertex_index, **kw)
-        out["P_body"] = penetration(verts, *pose, sdf_fn, None, **kw)
+        sets = {"P_body": None} if hand_vertex_index is None else {"P_hand": hand_vertex_index, "P_body": None}
+        out.update(penetrations(verts, pred["obj_rot"], pred["obj_trans"], sdf_fn, sets,
+                                obj_scale=pred.get("obj_scale"), bounds=sdf_bounds))  # one SDF pass for both
     out["MPJPE"] = mpjpe(pj, gj)
     out["T_root"] = root_translation_error(pj[:, PELVIS], gj[:, PELVIS])
     out["T_obj"] = object_translation_error(pred["obj_centroid"], gt["obj_centroid"])
