@@ -136,3 +136,17 @@ def test_an_object_mesh_file_works_like_a_catalog_name(pipeline, tmp_path):
     assert len(item.obj_vertices) == 8 and item.obj_name == str(path)
     assert np.allclose(item.object_centroids()[0], request().object_pose.rotation @ [0, 0, 0.15] + [1.2, 0.1, 0.0],
                        atol=1e-4)
+
+
+def test_a_request_without_sampler_uses_the_measured_choice_beside_the_checkpoints(checkpoints, tmp_path):
+    import json
+    import shutil
+
+    folder = tmp_path / "ckpt"
+    shutil.copytree(checkpoints, folder)
+    (folder / "sampler.json").write_text(json.dumps({"sampler": "ddim", "steps": 3}))
+    pipe = load_pipeline(folder)
+    out = synthesize(request(sampler=None, steps=None), pipeline=pipe)
+    assert (out.metadata["sampler"], out.metadata["steps"]) == ("ddim", 3)
+    named = synthesize(request(sampler="dpm", steps=None), pipeline=pipe)  # another sampler: its own default
+    assert named.metadata["sampler"] == "dpm" and named.metadata["steps"] != 3

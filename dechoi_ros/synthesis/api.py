@@ -104,8 +104,7 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     bps = torch.as_tensor(sample["bps"], dtype=torch.float32)[None].expand(n, -1, -1)
     goal = torch.as_tensor(goal_canon, dtype=torch.float32)[None].expand(n, -1)
     t1 = time.perf_counter()
-    sampler = request.sampler or _pipeline_default_sampler()
-    steps = request.steps if request.steps is not None else _default_steps(sampler)
+    sampler, steps = _sampler_and_steps(request, pipeline)
     guidance = request.guidance_config()
     hook = None
     if guidance is not None:
@@ -136,6 +135,19 @@ def _checkpoint_summary(meta: dict) -> dict:
     """The scalar entries of each generator's model-card ``meta`` (steps, seed, losses...), for provenance."""
     return {kind: {k: v for k, v in m.items() if isinstance(v, (bool, int, float, str))}
             for kind, m in meta.items() if isinstance(m, dict)}
+
+
+def _sampler_and_steps(request: SynthesisRequest, pipeline) -> tuple[str, int]:
+    """The request's sampler and steps; where it names none, the pipeline's measured choice (``sampler.json``
+    beside the checkpoints, see :mod:`dechoi_ros.models.speed`), else the library defaults."""
+    default_sampler = getattr(pipeline, "default_sampler", None) or _pipeline_default_sampler()
+    sampler = request.sampler or default_sampler
+    if request.steps is not None:
+        return sampler, int(request.steps)
+    chosen = getattr(pipeline, "default_steps", None)
+    if sampler == default_sampler and chosen is not None:
+        return sampler, int(chosen)
+    return sampler, _default_steps(sampler)
 
 
 def _pipeline_default_sampler() -> str:
