@@ -1,6 +1,4 @@
 """``dechoi eval``: verbs are registered and bad input gives a one-line error, not a traceback."""
-import subprocess
-import sys
 
 from dechoi_ros.cli import build_parser, main
 

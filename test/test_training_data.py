@@ -1,5 +1,4 @@
 """The trainer's view of a real (synthetic) dataset folder; skipped when the tiny set is absent."""
-from pathlib import Path
 
 import pytest
 import torch

@@ -128,7 +128,6 @@ def _report(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     import json
 
-    import torch
 
     from dechoi_ros.planning.predictor.report import benchmark
 

@@ -206,7 +206,7 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
 
                 # in-process scoring happens inside on_batch, so generate's wall time includes it
                 t_score0 = time.time()
-                pred = generate(method, gens, windows.features, windows.bps, windows.text, cfg.sampler, cfg.steps,
+                generate(method, gens, windows.features, windows.bps, windows.text, cfg.sampler, cfg.steps,
                                 seed, cfg.batch_size, progress=bar.update, guidance=guide,
                                 rest_offsets=windows.rest_offsets, on_batch=score)
                 t1 = time.time()

@@ -107,7 +107,6 @@ def train_evaluator(cfg: EvaluatorTrainConfig, command: str = "", progress: bool
         raise DechoiError(f"{cfg.data_dir}: only {len(train)} training windows for batches of {cfg.batch_size}")
     bank = TextBank.build(get_text_encoder("minilm"), windows.texts)
     groups = torch.as_tensor(text_groups(windows.texts))
-    text_idx = torch.as_tensor([bank.index[t] for t in windows.texts])
     train_rows, val_rows = np.nonzero(~is_val)[0], np.nonzero(is_val)[0]
     joints = torch.from_numpy(windows.joints)
 

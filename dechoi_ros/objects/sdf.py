@@ -66,6 +66,17 @@ def grid_layout(bounds: np.ndarray, resolution: int, margin: float, min_cell: fl
     return lo, cell, shape  # type: ignore[return-value]
 
 
+def grid_upper(origin: np.ndarray, cell_size: float, shape) -> np.ndarray:
+    """The far corner of a regular grid box (the last node)."""
+    return np.asarray(origin) + (np.array(shape) - 1) * cell_size
+
+
+def grid_nodes(origin: np.ndarray, cell_size: float, shape) -> np.ndarray:
+    """All nodes (nx*ny*nz, 3) of a regular grid, x-major (``values.reshape(-1)`` order)."""
+    axes = [origin[i] + cell_size * np.arange(shape[i]) for i in range(3)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
 class ObjectSDF:
     """A precomputed SDF grid in the object's own frame; ``query`` interpolates it trilinearly.
 
@@ -92,12 +103,11 @@ class ObjectSDF:
     @property
     def upper(self) -> np.ndarray:
         """The far corner of the grid box."""
-        return self.origin + (np.array(self.shape) - 1) * self.cell_size
+        return grid_upper(self.origin, self.cell_size, self.shape)
 
     def node_points(self) -> np.ndarray:
         """All grid nodes (nx*ny*nz, 3), x-major, matching ``values.reshape(-1)``."""
-        axes = [self.origin[i] + self.cell_size * np.arange(self.shape[i]) for i in range(3)]
-        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        return grid_nodes(self.origin, self.cell_size, self.shape)
 
     def query(self, points: np.ndarray) -> np.ndarray:
         """Trilinear SDF (N,) at points (N, 3) in the object's frame."""

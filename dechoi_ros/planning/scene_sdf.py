@@ -28,6 +28,7 @@ from scipy import ndimage
 from scipy.ndimage import map_coordinates
 
 from dechoi_ros.errors import DechoiError
+from dechoi_ros.objects.sdf import grid_nodes, grid_upper
 from dechoi_ros.planning.grid import BODY_BAND
 from dechoi_ros.settings import cache_dir
 
@@ -100,11 +101,10 @@ class SceneSDF:
 
     @property
     def upper(self) -> np.ndarray:
-        return self.origin + (np.array(self.shape) - 1) * self.cell_size
+        return grid_upper(self.origin, self.cell_size, self.shape)
 
     def node_points(self) -> np.ndarray:
-        axes = [self.origin[i] + self.cell_size * np.arange(self.shape[i]) for i in range(3)]
-        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        return grid_nodes(self.origin, self.cell_size, self.shape)
 
     def query(self, points: np.ndarray) -> np.ndarray:
         """SDF (N,) at world points (N, 3), negative inside.
