@@ -69,3 +69,21 @@ def random_text_bank(dim: int = 16, seed: int = 0) -> TextBank:
     parts = [(torch.randn(3 + i, dim, generator=g), torch.randn(dim, generator=g)) for i in range(len(TEXTS))]
     feats = TextFeatures.stack(parts)
     return TextBank(TEXTS, feats.tokens, feats.mask, feats.pooled)
+
+
+#: A tiny denoiser: one layer, fast enough to sample a full 120-frame window in tests.
+TINY_PIPELINE = dict(width=32, layers=1, heads=2, text_dim=16, dropout=0.0, obj_dim=16)
+
+
+def tiny_pipeline(n: int, frames: int = 120):
+    """An untrained DecHOIPipeline (seeded), a batch of ``n`` windows and their text features."""
+    from dechoi_ros.models.generators import make_generator
+    from dechoi_ros.models.pipeline import DecHOIPipeline
+
+    torch.manual_seed(0)
+    data, lo, hi = window_tensors(n, frames=frames)
+    tg, ag = make_generator("tg", **TINY_PIPELINE), make_generator("ag", **TINY_PIPELINE)
+    for g in (tg, ag):
+        g.set_normalization(lo, hi)
+    batch = data.batch(torch.arange(n))
+    return DecHOIPipeline(tg, ag), batch, random_text_bank().lookup(batch["text"])

@@ -8,10 +8,9 @@ from dechoi_ros.errors import DechoiError
 from dechoi_ros.guidance import GuidanceConfig, make_guidance_hook
 from dechoi_ros.guidance.terms import fk_positions
 from dechoi_ros.models.generators import make_generator
-from dechoi_ros.models.pipeline import DecHOIPipeline
-from gen_fixtures import metric_windows, normalization, normalize, random_text_bank, window_tensors
+from gen_fixtures import TINY_PIPELINE, metric_windows, normalization, normalize, tiny_pipeline
 
-TINY = dict(width=32, layers=1, heads=2, text_dim=16, dropout=0.0, obj_dim=16)
+TINY = TINY_PIPELINE
 CONTACT_ONLY = GuidanceConfig(contact=1.0, consistency=0.0, floor=0.0, sliding=0.0, step_size=0.3, iterations=5)
 
 
@@ -144,13 +143,7 @@ def test_timestep_gate_and_inactive_config(windows):
 
 @pytest.fixture(scope="module")
 def tiny_pipe():
-    torch.manual_seed(0)
-    data, lo, hi = window_tensors(2, frames=120)
-    tg, ag = make_generator("tg", **TINY), make_generator("ag", **TINY)
-    for g in (tg, ag):
-        g.set_normalization(lo, hi)
-    batch = data.batch(torch.arange(2))
-    return DecHOIPipeline(tg, ag), batch, random_text_bank().lookup(batch["text"])
+    return tiny_pipeline(2)
 
 
 def _generate(pipe, batch, text, seed, config):

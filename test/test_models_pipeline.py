@@ -7,21 +7,14 @@ from dechoi_ros.errors import DechoiError
 from dechoi_ros.models.generators import make_generator
 from dechoi_ros.models.pipeline import DecHOIPipeline
 from dechoi_ros.training.checkpoint import atomic_save, weights_payload
-from gen_fixtures import random_text_bank, window_tensors
+from gen_fixtures import TINY_PIPELINE, tiny_pipeline, window_tensors
 
-TINY = dict(width=32, layers=1, heads=2, text_dim=16, dropout=0.0, obj_dim=16)
+TINY = TINY_PIPELINE
 
 
 @pytest.fixture(scope="module")
 def setup():
-    torch.manual_seed(0)
-    data, lo, hi = window_tensors(3, frames=120)
-    tg, ag = make_generator("tg", **TINY), make_generator("ag", **TINY)
-    for g in (tg, ag):
-        g.set_normalization(lo, hi)
-    batch = data.batch(torch.arange(3))
-    text = random_text_bank().lookup(batch["text"])
-    return DecHOIPipeline(tg, ag), batch, text
+    return tiny_pipeline(3)
 
 
 def _gen(pipe, batch, text, **kw):

@@ -77,6 +77,15 @@ def grid_nodes(origin: np.ndarray, cell_size: float, shape) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
+def grid_sdf_query(values: np.ndarray, origin: np.ndarray, cell_size: float, points: np.ndarray) -> np.ndarray:
+    """Trilinear SDF (N,) of a grid at points (N, 3), plus the distance to the grid box for points beyond it
+    (so it stays positive and grows outside, where the grid has no values)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    clamped = np.clip(points, origin, grid_upper(origin, cell_size, values.shape))
+    coords = ((clamped - origin) / cell_size).T
+    return map_coordinates(values, coords, order=1, mode="nearest") + np.linalg.norm(points - clamped, axis=1)
+
+
 class ObjectSDF:
     """A precomputed SDF grid in the object's own frame; ``query`` interpolates it trilinearly.
 
@@ -111,11 +120,7 @@ class ObjectSDF:
 
     def query(self, points: np.ndarray) -> np.ndarray:
         """Trilinear SDF (N,) at points (N, 3) in the object's frame."""
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        clamped = np.clip(points, self.origin, self.upper)
-        coords = ((clamped - self.origin) / self.cell_size).T
-        inside_values = map_coordinates(self.values, coords, order=1, mode="nearest")
-        return inside_values + np.linalg.norm(points - clamped, axis=1)
+        return grid_sdf_query(self.values, self.origin, self.cell_size, points)
 
     def query_torch(self, points):
         """Differentiable trilinear SDF for a tensor (..., 3) of points, on the points' device and dtype."""

@@ -51,7 +51,7 @@ class EpisodeRow:
         }
 
 
-def _pct(values: list[float], q: float) -> float:
+def percentile_or_nan(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
 
@@ -70,9 +70,9 @@ def summarise(rows: list[EpisodeRow], table: str, method: str) -> dict:
         "wait_s_mean": np.mean([r.wait_seconds for r in sel]),
         "decisions": kinds.count("detour") + kinds.count("wait") + kinds.count("replan_none"),
         "detours": kinds.count("detour"), "waits": kinds.count("wait"),
-        "replan_ms_median": _pct(replan, 50), "replan_ms_p95": _pct(replan, 95),
-        "replan_cpu_ms_median": _pct(replan_cpu, 50), "replan_cpu_ms_p95": _pct(replan_cpu, 95),
-        "step_ms_median": _pct(step, 50), "step_ms_p95": _pct(step, 95),
+        "replan_ms_median": percentile_or_nan(replan, 50), "replan_ms_p95": percentile_or_nan(replan, 95),
+        "replan_cpu_ms_median": percentile_or_nan(replan_cpu, 50), "replan_cpu_ms_p95": percentile_or_nan(replan_cpu, 95),
+        "step_ms_median": percentile_or_nan(step, 50), "step_ms_p95": percentile_or_nan(step, 95),
     }
 
 

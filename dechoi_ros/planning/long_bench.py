@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from dechoi_ros.errors import DechoiError
+from dechoi_ros.planning.bench import percentile_or_nan
 from dechoi_ros.planning.long_metrics import LONG_METRICS, long_sequence_metrics
 
 DYN, STATIC, CHOIS = "DecHOI + DynaPlan", "DecHOI + static A*", "CHOIS-style + DynaPlan"
@@ -92,10 +93,6 @@ def _free_fn(grid):
         cell = grid.world_to_cell(xy)
         return bool(grid.in_bounds(cell)) and grid.is_free(cell)
     return free
-
-
-def _pct(values: list[float], q: float) -> float:
-    return float(np.percentile(values, q)) if values else float("nan")
 
 
 def _command(cfg: LongBenchConfig, out_dir: Path) -> str:
@@ -264,7 +261,7 @@ def _summarise(rows: list[dict], table: str, method: str) -> dict:
         "collision_rate": float(np.mean([r["collided"] for r in sel])),
         "length_ratio": float(np.mean(reached)) if reached else float("nan"),
         "wait_s": float(np.mean([r["wait_s"] for r in sel])),
-        "replan_ms_median": _pct(lat, 50), "replan_ms_p95": _pct(lat, 95),
+        "replan_ms_median": percentile_or_nan(lat, 50), "replan_ms_p95": percentile_or_nan(lat, 95),
         "windows": int(sum(r["windows"] for r in sel)), "replans": int(sum(r["replans"] for r in sel)),
         "frames_mean": float(np.mean([r["frames"] for r in sel])),
     })

@@ -25,7 +25,7 @@ import numpy as np
 from dechoi_ros.body.skeleton import HAND_JOINTS, LEFT_TOE, RIGHT_TOE
 from dechoi_ros.metrics.contact import CONTACT_THRESHOLD, contact_labels, contact_percent
 from dechoi_ros.metrics.foot import floor_height, foot_sliding
-from dechoi_ros.metrics.penetration import penetration
+from dechoi_ros.metrics.penetration import penetration, penetrations
 
 LONG_METRICS = ("T_s", "T_e", "H_feet", "FS", "C_%", "P_hand", "P_body", "P_o->s", "P_h->s")
 
@@ -66,7 +66,9 @@ def long_sequence_metrics(item, start_centroid: np.ndarray, goal_centroid: np.nd
         if object_sdf is not None:
             pose = (item.obj_rot[sel], item.obj_trans[sel])
             bounds = (object_sdf.origin, object_sdf.upper)
-            if hand_index is not None:
-                out["P_hand"] = penetration(verts, *pose, object_sdf.query, hand_index, bounds=bounds)
-            out["P_body"] = penetration(verts, *pose, object_sdf.query, subset, bounds=bounds)
+            # one SDF pass over the vertices either metric needs (the body subset and the hands)
+            sets = {"P_body": subset} if hand_index is None else {"P_body": subset, "P_hand": np.asarray(hand_index)}
+            used = np.unique(np.concatenate(list(sets.values())))
+            sets = {name: np.searchsorted(used, idx) for name, idx in sets.items()}
+            out.update(penetrations(verts[:, used], *pose, object_sdf.query, sets, bounds=bounds))
     return out

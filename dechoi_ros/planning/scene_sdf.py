@@ -25,10 +25,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 from scipy import ndimage
-from scipy.ndimage import map_coordinates
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.objects.sdf import grid_nodes, grid_upper
+from dechoi_ros.objects.sdf import grid_nodes, grid_sdf_query, grid_upper
 from dechoi_ros.planning.grid import BODY_BAND
 from dechoi_ros.settings import cache_dir
 
@@ -120,11 +119,7 @@ class SceneSDF:
         near = self.footprint[ij[:, 0], ij[:, 1]]
         out = self._lower[ij[:, 0], ij[:, 1]].astype(np.float64)
         if near.any():
-            p = points[near]
-            clamped = np.clip(p, self.origin, self.upper)
-            coords = ((clamped - self.origin) / self.cell_size).T
-            out[near] = map_coordinates(self.values, coords, order=1, mode="nearest") \
-                + np.linalg.norm(p - clamped, axis=1)
+            out[near] = grid_sdf_query(self.values, self.origin, self.cell_size, points[near])
         return out
 
     __call__ = query

@@ -19,6 +19,7 @@ The start frame is a condition of both generators, so it is reproduced exactly
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -62,6 +63,39 @@ def goal_centroid(request: SynthesisRequest, start_centroid: np.ndarray) -> np.n
     return goal if goal.shape == (3,) else np.array([goal[0], goal[1], start_centroid[2]])
 
 
+@dataclass
+class PreparedRequest:
+    """A request's start record, canonical start sample and goal (what the generators are given)."""
+
+    request: SynthesisRequest
+    mesh: object
+    record: dict
+    sample: dict
+    goal_world: np.ndarray
+    goal_canon: np.ndarray
+
+    @property
+    def yaw(self) -> float:
+        return float(self.sample["yaw"])
+
+    @property
+    def offset(self) -> np.ndarray:
+        return np.asarray(self.sample["offset"])
+
+
+def prepare(request: SynthesisRequest, body_model=None, mesh=None) -> PreparedRequest:
+    """Build a request's start record, canonical start sample and goal (shared by single and batched synthesis)."""
+    from dechoi_ros.objects.catalog import resolve_object
+
+    mesh = resolve_object(request.object) if mesh is None else mesh
+    record = start_record(request, mesh, body_model)
+    sample = window_sample(record, mesh, 0, length=1)
+    yaw, offset = float(sample["yaw"]), np.asarray(sample["offset"])
+    start_centroid = canonical.invert_points(sample["features"][0, OBJ_POS], yaw, offset)
+    goal_world = goal_centroid(request, start_centroid)
+    return PreparedRequest(request, mesh, record, sample, goal_world, canonical.apply_to_points(goal_world, yaw, offset))
+
+
 def load_pipeline(checkpoints=None, device: str = "cpu"):
     """The shipped (or given) pipeline; one clear line when no checkpoint is there."""
     from pathlib import Path
@@ -84,20 +118,14 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     ``body_model`` to the configured SMPL-X file or the shipped mannequin. Deterministic for a fixed
     ``request.seed``.
     """
-    from dechoi_ros.objects.catalog import resolve_object
-
     if isinstance(request, dict):
         request = SynthesisRequest.from_dict(request)
     t0 = time.perf_counter()
     if pipeline is None:
         pipeline = load_pipeline(checkpoints)
-    mesh = resolve_object(request.object)
-    record = start_record(request, mesh, body_model)
-    sample = window_sample(record, mesh, 0, length=1)
-    yaw, offset = float(sample["yaw"]), np.asarray(sample["offset"])
-    start_world_centroid = canonical.invert_points(sample["features"][0, OBJ_POS], yaw, offset)
-    goal_world = goal_centroid(request, start_world_centroid)
-    goal_canon = canonical.apply_to_points(goal_world, yaw, offset)
+    prep = prepare(request, body_model)
+    mesh, record, sample, goal_world, goal_canon = prep.mesh, prep.record, prep.sample, prep.goal_world, prep.goal_canon
+    yaw, offset = prep.yaw, prep.offset
 
     n = request.num_samples
     start = pipeline.normalize(torch.as_tensor(sample["features"][0], dtype=torch.float32)).expand(n, -1)

@@ -17,17 +17,16 @@ generated features (metres) and the paths the motion followed:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
 import torch
 
-from dechoi_ros.data import canonical
 from dechoi_ros.data.layout import OBJ_POS, ROOT_POS, WINDOW
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.synthesis.interaction import Interaction
 from dechoi_ros.synthesis.request import SynthesisRequest
+from dechoi_ros.synthesis.api import PreparedRequest, prepare  # noqa: F401  (re-exported: the batched path's inputs)
 
 #: Windows per generator call; 32 is where batching stops paying on 2 CPU cores.
 DEFAULT_BATCH = 32
@@ -101,31 +100,6 @@ class ChoisWindows:
         return feats, np.concatenate([feats[..., OBJ_POS], feats[..., ROOT_POS]], axis=-1)
 
 
-@dataclass
-class _Prepared:
-    request: SynthesisRequest
-    mesh: object
-    record: dict
-    sample: dict
-    goal_world: np.ndarray
-    goal_canon: np.ndarray
-
-
-def prepare(request: SynthesisRequest, body_model=None, mesh=None) -> _Prepared:
-    """A request's start record, canonical start sample and goal, exactly as :func:`synthesize` builds them."""
-    from dechoi_ros.data.features import window_sample
-    from dechoi_ros.objects.catalog import resolve_object
-    from dechoi_ros.synthesis.api import goal_centroid, start_record
-
-    mesh = resolve_object(request.object) if mesh is None else mesh
-    record = start_record(request, mesh, body_model)
-    sample = window_sample(record, mesh, 0, length=1)
-    yaw, offset = float(sample["yaw"]), np.asarray(sample["offset"])
-    start_centroid = canonical.invert_points(sample["features"][0, OBJ_POS], yaw, offset)
-    goal_world = goal_centroid(request, start_centroid)
-    return _Prepared(request, mesh, record, sample, goal_world, canonical.apply_to_points(goal_world, yaw, offset))
-
-
 def synthesize_batch(requests: Sequence[SynthesisRequest], windows: WindowGenerator, sampler: str = "dpm",
                      steps: int = 10, seed: int = 0, batch_size: int = DEFAULT_BATCH, body_model=None,
                      meshes: dict | None = None) -> list[Interaction]:
@@ -154,8 +128,8 @@ def synthesize_batch(requests: Sequence[SynthesisRequest], windows: WindowGenera
         feats, paths = windows.generate(start, goal, bps, [p.request.instruction for p in chunk], sampler, steps,
                                         seed + c)
         for i, p in enumerate(chunk):
-            item = _to_interaction(p.request, p.mesh, feats[i], paths[i], float(p.sample["yaw"]),
-                                   np.asarray(p.sample["offset"]), p.sample["obj_rot0"], p.record, p.goal_world)
+            item = _to_interaction(p.request, p.mesh, feats[i], paths[i], p.yaw, p.offset, p.sample["obj_rot0"],
+                                   p.record, p.goal_world)
             item.metadata.update({"sampler": sampler, "steps": steps, "seed": seed + c, "generator": windows.name})
             results.append(item)
     return results
