@@ -89,3 +89,17 @@ def test_concatenate_cross_fades_the_shared_frames(overlap):
     mid = Rotation.from_matrix(joined.obj_rot)
     assert np.all(np.isfinite(mid.as_rotvec())) and np.allclose(np.linalg.det(joined.obj_rot), 1.0)
     assert joined.metadata["overlap"] == overlap and len(joined.metadata["windows"]) == 2
+
+
+def test_hand_on_the_middle_of_a_face_is_contact():
+    """A box has 8 vertices: contact is measured to its surface, not to the nearest corner."""
+    item = fake_interaction()
+    rot, trans = item.obj_rot, item.obj_trans
+    top_centre = np.einsum("tij,j->ti", rot, [0.0, 0.0, 0.1]) + trans  # the 0.4 x 0.3 x 0.2 box's top face
+    item.joints[:, 22] = top_centre + [0.0, 0.0, 0.02]
+    item.joints[:, 23] = top_centre + [0.0, 0.0, 2.0]
+    corners = item.object_world_vertices()
+    assert np.linalg.norm(corners - item.joints[:, 22:23], axis=-1).min() > 0.2  # every corner is far
+    assert item.hand_contact().all()
+    item.joints[:, 22] += [0.0, 0.0, 0.05]  # 7 cm above the face: free
+    assert not item.hand_contact().any()

@@ -83,12 +83,15 @@ def run_request(request, args: argparse.Namespace) -> int:
     written = write_outputs(result, args.out, tuple(args.formats), stem=args.name, gif_step=max(1, args.gif_step))
     total = time.perf_counter() - t0
     items = result if isinstance(result, list) else [result]
+    from dechoi_ros.synthesis.figures import part_contact
+
     for item in items:
-        contact = item.hand_contact()
+        parts = part_contact(item)
         end = item.object_centroids()[-1]
         err = 100.0 * float(((end - item.metadata["goal_centroid"]) ** 2).sum() ** 0.5)
         print(f"'{item.instruction}' with {item.obj_name}: {item.num_frames} frames, "
-              f"hand contact {100 * contact.mean():.0f}% of frames, object end {err:.1f} cm from the goal")
+              f"hand contact {100 * parts[:, :2].any(1).mean():.0f}% of frames, "
+              f"foot contact {100 * parts[:, 2:].any(1).mean():.0f}%, object end {err:.1f} cm from the goal")
     for kind, paths in written.items():
         for path in paths:
             print(f"wrote {kind}: {path}")

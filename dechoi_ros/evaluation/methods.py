@@ -138,15 +138,15 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
                 lin = metric.clone()
                 lin[..., list(TRAJ_CHANNELS)] = torch.as_tensor(linear_paths_metric(gt[sl]), dtype=lin.dtype)
                 paths = pipe.normalize(lin)[..., list(TRAJ_CHANNELS)]
-            hook = None
+            tg_hook = hook = None
             if guidance is not None and method in GUIDED_METHODS:
-                from dechoi_ros.guidance import make_guidance_hook
+                from dechoi_ros.guidance import make_hooks
 
                 offsets = None if rest_offsets is None else torch.as_tensor(np.asarray(rest_offsets[sl], np.float32))
-                hook = make_guidance_hook(pipe.ag, batch_bps, dict(guidance), offsets)
+                tg_hook, hook = make_hooks(pipe, batch_bps, norm[:, 0], dict(guidance), offsets)
             res = pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], batch_bps, list(texts[sl]), sampler=sampler,
                                 steps=steps, seed=batch_seed, trajectories=paths, text_features=text,
-                                ag_x0_hook=hook)
+                                ag_x0_hook=hook, tg_x0_hook=tg_hook)
             feats = res["features_metric"]
         out[sl] = feats.detach().cpu().numpy()
         if progress is not None:

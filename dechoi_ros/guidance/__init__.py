@@ -1,5 +1,7 @@
-"""Inference guidance for the action generator: tight hand contact, grounded feet (DecHOI)."""
+"""Inference guidance: tight hand contact and grounded feet for the AG (DecHOI), objects at rest until
+reached for the TG."""
 from dechoi_ros.guidance.config import DEFAULT_ENABLED, DEFAULT_GUIDANCE, GuidanceConfig
-from dechoi_ros.guidance.hook import GuidanceHook, bps_points, make_guidance_hook
+from dechoi_ros.guidance.hook import GuidanceHook, bps_points, make_guidance_hook, make_hooks
 
-__all__ = ["DEFAULT_ENABLED", "DEFAULT_GUIDANCE", "GuidanceConfig", "GuidanceHook", "bps_points", "make_guidance_hook"]
+__all__ = ["DEFAULT_ENABLED", "DEFAULT_GUIDANCE", "GuidanceConfig", "GuidanceHook", "bps_points", "make_guidance_hook",
+           "make_hooks"]

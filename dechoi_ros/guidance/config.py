@@ -24,6 +24,15 @@ class GuidanceConfig:
     #: ``moving_speed`` (m per frame), the closer hand is pulled onto it whatever its distance
     moving_contact: float = 0.0
     moving_speed: float = 0.005
+    #: weight of the impact term: where the object goes from rest to motion (speed above
+    #: ``moving_speed``), the hand or foot nearest to it (within ``onset_reach`` m) is pulled onto it
+    onset_contact: float = 10.0
+    onset_reach: float = 0.6
+    #: a hand is pulled rather than a foot unless the foot is this much (m) nearer the object
+    onset_hand_preference: float = 0.15
+    #: TG projection (dechoi_ros.guidance.paths): the object path is held at its start until the
+    #: root is within this horizontal distance (m) of the object's surface; 0 switches it off
+    rest_reach: float = 0.55
     consistency: float = 1.0
     floor: float = 1.0
     sliding: float = 0.0
@@ -51,8 +60,9 @@ class GuidanceConfig:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise DechoiError(f"guidance {f.name} must be a finite number, got {v!r}")
-        for name in ("contact", "moving_contact", "moving_speed", "consistency", "floor", "sliding", "step_size", "rotation_step_scale", "contact_target",
-                     "static_speed", "static_height"):
+        for name in ("contact", "moving_contact", "onset_contact", "onset_reach", "onset_hand_preference",
+                     "rest_reach", "moving_speed", "consistency", "floor", "sliding", "step_size",
+                     "rotation_step_scale", "contact_target", "static_speed", "static_height"):
             if getattr(self, name) < 0:
                 raise DechoiError(f"guidance {name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("contact_gate", "gate_softness"):
@@ -70,7 +80,8 @@ class GuidanceConfig:
     def active(self) -> bool:
         """Whether the guidance changes anything at all."""
         return self.iterations > 0 and self.step_size > 0 and (
-            self.contact > 0 or self.moving_contact > 0 or self.consistency > 0 or self.floor > 0 or self.sliding > 0)
+            self.contact > 0 or self.moving_contact > 0 or self.onset_contact > 0 or self.consistency > 0
+            or self.floor > 0 or self.sliding > 0)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -16,12 +16,17 @@ from typing import Any
 
 import torch
 
-from dechoi_ros.body.skeleton import HAND_JOINTS, NUM_JOINTS
+from dechoi_ros.body.skeleton import (HAND_JOINTS, LEFT_ANKLE, LEFT_TOE, NUM_JOINTS, RIGHT_ANKLE,
+                                      RIGHT_TOE)
 from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.guidance.config import DEFAULT_GUIDANCE, GuidanceConfig
 from dechoi_ros.guidance.terms import (consistency_loss, contact_loss, fk_positions, floor_loss, moving_contact_loss,
+                                       onset_contact_loss,
                                        nearest_points, object_pose, rest_offsets_from_frame, sliding_loss, to_object_frame)
+
+#: the foot joints that can strike an object (ankles and toes)
+EFFECTOR_FEET = (LEFT_ANKLE, RIGHT_ANKLE, LEFT_TOE, RIGHT_TOE)
 
 
 def bps_points(bps: torch.Tensor) -> torch.Tensor:
@@ -75,6 +80,14 @@ class GuidanceHook:
             if cfg.moving_contact > 0:
                 out["moving_contact"] = cfg.moving_contact * moving_contact_loss(
                     local, nearest, pose[1], cfg.moving_speed, cfg.contact_target)
+        if cfg.onset_contact > 0:
+            ends = list(HAND_JOINTS) + list(EFFECTOR_FEET)
+            local = to_object_frame(fk[..., ends, :], *pose)
+            with torch.no_grad():
+                near_ends = nearest_points(local, self.points.to(local))
+            out["onset_contact"] = cfg.onset_contact * onset_contact_loss(
+                local, near_ends, pose[1], cfg.moving_speed, cfg.contact_target, cfg.onset_reach,
+                hands=len(HAND_JOINTS), hand_preference=cfg.onset_hand_preference)
         if cfg.consistency > 0:
             out["consistency"] = cfg.consistency * consistency_loss(fk, joints)
         if cfg.floor > 0:
@@ -149,3 +162,24 @@ def make_guidance_hook(ag, bps: torch.Tensor | None = None, config: GuidanceConf
     elif isinstance(config, dict):
         config = GuidanceConfig.from_dict(config)
     return GuidanceHook(ag, object_points_centred, config, rest_offsets)
+
+
+def make_hooks(pipe, bps: torch.Tensor, start_normalized: torch.Tensor, config: GuidanceConfig | None,
+               rest_offsets: torch.Tensor | None = None):
+    """``(tg_x0_hook, ag_x0_hook)`` of ``config`` for one batch (None for a hook that is off).
+
+    ``start_normalized`` (B, 216) is the conditioned first frame; the TG projection
+    (``config.rest_reach`` > 0) needs its object centroid.
+    """
+    if config is None:
+        return None, None
+    if isinstance(config, dict):
+        config = GuidanceConfig.from_dict(config)
+    tg_hook = None
+    if config.rest_reach > 0:
+        from dechoi_ros.data.layout import OBJ_POS
+        from dechoi_ros.guidance.paths import make_path_hook
+
+        start = pipe.denormalize(torch.as_tensor(start_normalized))[..., OBJ_POS]
+        tg_hook = make_path_hook(pipe.tg, bps, start.reshape(-1, 3), config.rest_reach)
+    return tg_hook, make_guidance_hook(pipe.ag, bps, config, rest_offsets)

@@ -23,8 +23,8 @@ import numpy as np
 import torch
 
 #: Columns of the report (metres in the metrics, shown in cm) in order.
-COLUMNS = ("T_e", "F1", "C_prec", "C_rec", "MPJPE", "H_feet", "FS", "P_hand")
-_CM = {"T_e", "MPJPE", "H_feet", "FS", "P_hand"}
+COLUMNS = ("T_e", "F1", "C_prec", "C_rec", "MPJPE", "H_feet", "FS", "P_hand", "pre_contact_travel", "kick_foot")
+_CM = {"T_e", "MPJPE", "H_feet", "FS", "P_hand", "pre_contact_travel", "kick_foot"}
 
 
 def parse_config(text: str):
@@ -48,23 +48,40 @@ def generate_windows(pipe, windows, config, sampler: str, steps: int, seed: int 
     """Predicted features (N, T, 216) in metres for TestWindows ``windows``."""
     from dechoi_ros.data.layout import OBJ_POS
     from dechoi_ros.diffusion.masks import TRAJ_CHANNELS
-    from dechoi_ros.guidance import make_guidance_hook
+    from dechoi_ros.guidance import make_hooks
 
     out = np.empty_like(np.asarray(windows.features, np.float32))
     for s in range(0, len(windows), batch):
         sl = slice(s, s + batch)
         norm = pipe.normalize(torch.as_tensor(np.asarray(windows.features[sl], np.float32)))
         bps = torch.as_tensor(np.asarray(windows.bps[sl], np.float32))
-        hook = None if config is None else make_guidance_hook(pipe.ag, bps, config)
+        tg_hook, hook = make_hooks(pipe, bps, norm[:, 0], config)
         paths = norm[..., list(TRAJ_CHANNELS)] if oracle else None
         res = pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], bps, list(windows.text[sl]), sampler=sampler,
-                            steps=steps, seed=seed + s, trajectories=paths, ag_x0_hook=hook)
+                            steps=steps, seed=seed + s, trajectories=paths, ag_x0_hook=hook,
+                            tg_x0_hook=tg_hook)
         out[sl] = res["features_metric"].cpu().numpy()
     return out
 
 
+def action_diagnostics(arrays: dict[str, np.ndarray], text: str) -> dict[str, float]:
+    """Whether a window reads as its action: how far the object travels before any hand or foot touches it
+    (m; a box sliding to the person on its own), and for a kick the nearest the feet come to it (m, else NaN)."""
+    from dechoi_ros.body.skeleton import FOOT_JOINTS, HAND_JOINTS
+    from dechoi_ros.metrics.contact import CONTACT_THRESHOLD, hand_object_distance
+
+    joints, points, centroid = arrays["joints"], arrays["obj_vertices"], arrays["obj_centroid"]
+    feet = hand_object_distance(joints[:, list(FOOT_JOINTS)], points)
+    touch = np.minimum(hand_object_distance(joints[:, list(HAND_JOINTS)], points), feet) < CONTACT_THRESHOLD
+    first = int(np.argmax(touch)) if touch.any() else len(touch)
+    travel = float(np.linalg.norm(centroid[:first] - centroid[0], axis=-1).max()) if first > 0 else 0.0
+    kick = float(feet.min()) if "kick" in text.lower() else np.nan
+    return {"pre_contact_travel": travel, "kick_foot": kick}
+
+
 def evaluate(pred: np.ndarray, windows) -> dict[str, float]:
-    """Mean table metrics of predicted features against the windows' ground truth."""
+    """Mean table metrics of predicted features against the windows' ground truth, with
+    :func:`action_diagnostics` (``kick_foot``: the median over the kick windows)."""
     from dechoi_ros.body.body_model import BodyModel
     from dechoi_ros.evaluation.geometry import object_geometry, sequence_arrays
     from dechoi_ros.evaluation.skinning import SparseSkinning
@@ -72,14 +89,17 @@ def evaluate(pred: np.ndarray, windows) -> dict[str, float]:
 
     model = BodyModel.load(None)
     body, hands = SparseSkinning(model), model.vertex_sets["hands"]
-    rows = []
+    rows, extra = [], []
     for i in range(len(windows)):
         geo = object_geometry(windows.obj_mesh[i], windows.data_dir)
         meta = windows.meta(i)
         p = sequence_arrays(pred[i], meta, geo, body, with_vertices=True)
         g = sequence_arrays(windows.features[i], meta, geo, body, with_vertices=False)
         rows.append(evaluate_sequence(p, g, geo.sdf.query, hands, sdf_bounds=geo.bounds))
-    return aggregate_sequences(rows)
+        extra.append(action_diagnostics(p, str(windows.text[i])))
+    kicks = [e["kick_foot"] for e in extra if np.isfinite(e["kick_foot"])]
+    return {**aggregate_sequences(rows), "pre_contact_travel": float(np.mean([e["pre_contact_travel"] for e in extra])),
+            "kick_foot": float(np.median(kicks)) if kicks else float("nan"), "kick_windows": len(kicks)}
 
 
 def study(pipe, windows, configs: list[str], sampler: str, steps: int, timing_runs: int = 3,
@@ -124,7 +144,10 @@ def report(rows: list[dict[str, Any]], args, pipe, n: int) -> str:
         + (f" ({args.checkpoints})" if args.checkpoints else " (shipped)") + ".",
         "Metrics: `dechoi_ros.metrics.evaluate_sequence` on the body-model joints and vertices driven by the "
         "predicted rotations, mesh points and SDF (as the results tables); T_e, MPJPE, H_feet, FS, P_hand in cm, "
-        f"contact F1/precision/recall at 5 cm. Time: median of batch-1 runs on {platform.machine()}, 1 thread, "
+        "contact F1/precision/recall at 5 cm; pre_contact_travel (cm): how far the object moves before any hand "
+        "or foot joint is within 5 cm of it (mean; a box sliding to the person on its own scores high); kick_foot "
+        "(cm): the median over the kick windows of the feet's nearest approach to the object. "
+        f"Time: median of batch-1 runs on {platform.machine()}, 1 thread, "
         "a 2-core CPU shared with training jobs while measured.",
         "",
         "| guidance | paths | wall s / interaction | CPU s | " + " | ".join(COLUMNS) + " |",
@@ -132,6 +155,7 @@ def report(rows: list[dict[str, Any]], args, pipe, n: int) -> str:
     ]
     for r in rows:
         vals = [f"{100 * r[c]:.2f}" if c in _CM else f"{r[c]:.3f}" for c in COLUMNS]
+        vals = [v.replace("nan", "-") for v in vals]
         sec = f"{r['median_s']:.3f} | {r['cpu_median_s']:.3f}" if "median_s" in r else "- | -"
         lines.append(f"| {r['config']} | {r['paths']} | {sec} | " + " | ".join(vals) + " |")
     return "\n".join(lines) + "\n"

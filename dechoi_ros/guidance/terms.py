@@ -135,3 +135,33 @@ def sliding_loss(joints: torch.Tensor, static_speed: float, static_height: float
     with torch.no_grad():
         planted = (vel.norm(dim=-1) < static_speed) & (feet[:, :-1, :, 2] < limit)
     return (vel[..., :2].square().sum(-1) * planted).sum()
+
+
+def onset_contact_loss(effectors: torch.Tensor, nearest: torch.Tensor, centroid: torch.Tensor, min_speed: float,
+                       target: float, reach: float, frames: int = 3, hands: int = 2,
+                       hand_preference: float = 0.0) -> torch.Tensor:
+    """At the frames where the object starts to move, the closest end effector is pulled onto it.
+
+    ``effectors``/``nearest`` (B, T, E, 3) in the object frame (hands and feet); ``centroid``
+    (B, T, 3) the object path. An object at rest moves only when something touches it: a hand
+    picking it up or pushing, a foot kicking. The ``frames`` frames before and after each
+    rest-to-moving change (speed crossing ``min_speed`` m/frame) pull the effector nearest the
+    object, if it is within ``reach`` (m), to ``target`` of the surface. The first ``hands``
+    effectors are hands; they are chosen over a foot unless the foot is ``hand_preference`` (m)
+    nearer (a box on the floor is near the toes too when it is picked up).
+    """
+    with torch.no_grad():
+        step = (centroid[:, 1:] - centroid[:, :-1]).norm(dim=-1)
+        speed = torch.cat([step[:, :1], step], dim=1)  # (B, T): speed into frame t
+        moving = speed > min_speed
+        start = moving & ~torch.cat([moving[:, :1], moving[:, :-1]], dim=1)  # rest -> moving at t
+        k = 2 * frames + 1
+        near = torch.nn.functional.max_pool1d(start[:, None].float(), k, stride=1, padding=frames)[:, 0] > 0
+    d = (effectors - nearest).norm(dim=-1)  # (B, T, E)
+    with torch.no_grad():
+        rank = d.detach().clone()
+        rank[..., :hands] -= hand_preference
+        pick = rank.argmin(dim=-1, keepdim=True)
+    closest = torch.gather(d, -1, pick)[..., 0]
+    gate = (near & (closest.detach() < reach)).to(d.dtype)
+    return (gate * torch.relu(closest - target).square()).sum()

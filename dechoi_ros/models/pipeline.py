@@ -116,7 +116,7 @@ class DecHOIPipeline:
     def generate(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str | None = None,
                  steps: int | None = None, seed: int = 0, trajectories=None, goal_in_metres: bool = False,
                  num_frames: int = WINDOW, text_features=None, ag_x0_hook: Callable | None = None,
-                 progress: bool = False) -> dict[str, torch.Tensor]:
+                 progress: bool = False, tg_x0_hook: Callable | None = None) -> dict[str, torch.Tensor]:
         """Synthesize ``B`` windows.
 
         Args:
@@ -130,6 +130,8 @@ class DecHOIPipeline:
             trajectories: optional (B, T, 6) normalised object-centroid + root paths; then the TG is
                 skipped (ground-truth "oracle" paths or linear paths for the Lin-OMOMO baseline).
             ag_x0_hook: ``hook(x0, x_t, t) -> x0`` on the AG's x0 estimates (reconstruction guidance).
+            tg_x0_hook: the same on the TG's x0 estimates (e.g. the object-at-rest projection of
+                :mod:`dechoi_ros.guidance.paths`); unused when ``trajectories`` are given.
         Returns:
             ``features`` (B, T, 216) normalised, ``features_metric`` (B, T, 216) positions in metres,
             ``tg_paths`` (B, T, 6) normalised paths the AG followed.
@@ -158,7 +160,8 @@ class DecHOIPipeline:
         cond[:, 0] = start
         cond[:, -1, OBJ_POS] = goal
         if trajectories is None:
-            paths = self.tg.sample(cond, bps, text_features, make_sampler(sampler, steps), gen, progress=progress)
+            paths = self.tg.sample(cond, bps, text_features, make_sampler(sampler, steps), gen,
+                                  x0_hook=tg_x0_hook, progress=progress)
         else:
             paths = torch.as_tensor(trajectories, dtype=torch.float32, device=dev)
             if paths.shape != (b, num_frames, len(TRAJ_CHANNELS)):

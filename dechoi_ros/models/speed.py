@@ -27,13 +27,12 @@ from dechoi_ros.data.layout import OBJ_POS
 STUDY = (("ddpm", 1000), ("ddim", 50), ("ddim", 20), ("dpm", 50), ("dpm", 20), ("dpm", 10), ("dpm", 5))
 
 
-def _hook(pipe, bps: torch.Tensor, guidance):
-    """A fresh guidance hook for a batch of BPS, or None when ``guidance`` is None."""
-    if guidance is None:
-        return None
-    from dechoi_ros.guidance import make_guidance_hook
+def _hooks(pipe, bps: torch.Tensor, start: torch.Tensor, guidance) -> dict[str, Any]:
+    """Fresh guidance hooks (``tg_x0_hook``, ``ag_x0_hook`` keywords) for a batch, none when ``guidance`` is None."""
+    from dechoi_ros.guidance import make_hooks
 
-    return make_guidance_hook(pipe.ag, bps, guidance)
+    tg_hook, ag_hook = make_hooks(pipe, bps, start, guidance)
+    return {"tg_x0_hook": tg_hook, "ag_x0_hook": ag_hook}
 
 
 def time_interaction(pipe, start: torch.Tensor, goal: torch.Tensor, bps: torch.Tensor, text: str,
@@ -49,7 +48,7 @@ def time_interaction(pipe, start: torch.Tensor, goal: torch.Tensor, bps: torch.T
     for i in range(warmup + runs):
         t0, c0 = time.perf_counter(), time.process_time()
         pipe.generate(start[None], goal[None], bps[None], [text], sampler=sampler, steps=steps, seed=i,
-                      text_features=feats, ag_x0_hook=_hook(pipe, bps[None], guidance))
+                      text_features=feats, **_hooks(pipe, bps[None], start[None], guidance))
         if i >= warmup:
             times.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
@@ -74,7 +73,7 @@ def quality(pipe, windows, sampler: str, steps: int, seed: int = 0, batch: int =
         f = b["features"]
         paths = f[..., [0, 1, 2, 12, 13, 14]] if trajectories else None
         out = pipe.generate(f[:, 0], f[:, -1, OBJ_POS], b["bps"], b["text"], sampler=sampler, steps=steps,
-                            seed=seed + s, trajectories=paths, ag_x0_hook=_hook(pipe, b["bps"], guidance))
+                            seed=seed + s, trajectories=paths, **_hooks(pipe, b["bps"], f[:, 0], guidance))
         rows.append(batch_metrics(out["features_metric"], pipe.denormalize(f), b["bps"], b["rest_offsets"]))
         weights.append(len(f))
     return {k: sum(r[k] * w for r, w in zip(rows, weights)) / sum(weights) for k in rows[0]}

@@ -55,7 +55,9 @@ def long_sequence_metrics(item, start_centroid: np.ndarray, goal_centroid: np.nd
     floor = floor_height(joints[:, [LEFT_TOE, RIGHT_TOE]])
     out["H_feet"] = floor
     out["FS"] = foot_sliding(joints, floor)
-    out["C_%"] = contact_percent(contact_labels(joints[:, list(HAND_JOINTS)], obj_world, CONTACT_THRESHOLD))
+    # contact against vertices + surface samples (a box has 8 vertices; see Interaction.object_contact_points)
+    out["C_%"] = contact_percent(contact_labels(joints[:, list(HAND_JOINTS)], item.object_world_contact_points(),
+                                                CONTACT_THRESHOLD))
     out["P_o->s"] = scene_penetration(obj_world, scene_sdf)
     out["P_hand"] = out["P_body"] = out["P_h->s"] = float("nan")
     if skinning is not None:

@@ -134,13 +134,12 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     t1 = time.perf_counter()
     sampler, steps = _sampler_and_steps(request, pipeline)
     guidance = request.guidance_config()
-    hook = None
-    if guidance is not None:
-        from dechoi_ros.guidance import make_guidance_hook
+    from dechoi_ros.guidance import make_hooks
 
-        hook = make_guidance_hook(pipeline.ag, bps, guidance)
+    tg_hook, ag_hook = make_hooks(pipeline, bps, start, guidance)
     out = pipeline.generate(start, goal, bps, [request.instruction] * n, sampler=sampler, steps=steps,
-                            seed=request.seed, goal_in_metres=True, progress=progress, ag_x0_hook=hook)
+                            seed=request.seed, goal_in_metres=True, progress=progress, ag_x0_hook=ag_hook,
+                            tg_x0_hook=tg_hook)
     t2 = time.perf_counter()
     metric = out["features_metric"].detach().cpu().double().numpy()
     paths = _denormalize_paths(pipeline, out["tg_paths"])

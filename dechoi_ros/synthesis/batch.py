@@ -60,14 +60,15 @@ class DecHOIWindows:
     def generate(self, start_metric, goal_metric, bps, texts, sampler, steps, seed):
         from dechoi_ros.synthesis.api import _denormalize_paths
 
-        pipe = self.pipeline
-        hook = self.ag_x0_hook
-        if hook is None and self.guidance is not None:
-            from dechoi_ros.guidance import make_guidance_hook
+        from dechoi_ros.guidance import make_hooks
 
-            hook = make_guidance_hook(pipe.ag, bps, self.guidance)
-        out = pipe.generate(pipe.normalize(start_metric), goal_metric, bps, texts, sampler=sampler, steps=steps,
-                            seed=seed, goal_in_metres=True, ag_x0_hook=hook)
+        pipe = self.pipeline
+        start = pipe.normalize(start_metric)
+        tg_hook, hook = make_hooks(pipe, bps, start, self.guidance)
+        if self.ag_x0_hook is not None:
+            hook = self.ag_x0_hook
+        out = pipe.generate(start, goal_metric, bps, texts, sampler=sampler, steps=steps,
+                            seed=seed, goal_in_metres=True, ag_x0_hook=hook, tg_x0_hook=tg_hook)
         return (out["features_metric"].detach().cpu().double().numpy(), _denormalize_paths(pipe, out["tg_paths"]))
 
 

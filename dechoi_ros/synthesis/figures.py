@@ -1,9 +1,10 @@
-"""Pictures of a synthesized :class:`Interaction`, drawn with the render room's matplotlib helpers.
+"""Pictures of a synthesized :class:`Interaction`: an animated GIF and a PNG contact sheet.
 
-The GIF is :func:`dechoi_ros.render.sequence.render_motion_gif` (stick figure,
-object mesh, TG paths, contact frames in red); the contact sheet is a grid of
-key frames drawn with :func:`dechoi_ros.render.sequence.draw_sequence`, each
-titled with its time and whether a hand touches the object.
+Both are drawn by :class:`dechoi_ros.render.shaded.MotionPainter`: the posed body
+mesh and the object, shaded and depth-sorted, from one fixed camera that looks
+across the person -> object line (person left, object right), with floor shadows
+and the TG's planned paths on the floor. A hand touching the object (joint within
+5 cm of its surface, the metrics' definition) is drawn red, a foot likewise.
 """
 from __future__ import annotations
 
@@ -11,40 +12,76 @@ from pathlib import Path
 
 import numpy as np
 
-from dechoi_ros.render.figure import save_figure
 from dechoi_ros.synthesis.interaction import Interaction
+
+GIF_SIZE = (480, 360)
+PANEL_SIZE = (360, 300)
+
+
+def part_contact(item: Interaction, threshold: float | None = None) -> np.ndarray:
+    """bool (T, 4): left hand, right hand, left foot, right foot within ``threshold`` (default the
+    metrics' 5 cm) of the object surface; a foot is its ankle or toe joint."""
+    from dechoi_ros.body.skeleton import HAND_JOINTS, LEFT_ANKLE, LEFT_TOE, RIGHT_ANKLE, RIGHT_TOE
+    from dechoi_ros.metrics.contact import CONTACT_THRESHOLD, contact_labels
+
+    limit = CONTACT_THRESHOLD if threshold is None else threshold
+    points = item.object_world_contact_points()
+    parts = [[HAND_JOINTS[0]], [HAND_JOINTS[1]], [LEFT_ANKLE, LEFT_TOE], [RIGHT_ANKLE, RIGHT_TOE]]
+    return np.stack([contact_labels(item.joints[:, joints], points, limit) for joints in parts], axis=1)
+
+
+def motion_painter(item: Interaction, size: tuple[int, int] = GIF_SIZE, body_model=None):
+    """A painter for ``item``: its body mesh through the body model, its object, its TG paths."""
+    from dechoi_ros.render.shaded import MotionPainter, body_proxy
+    from dechoi_ros.synthesis.body import _model
+
+    model = _model(body_model, item.gender)
+    paths = {"object path (TG)": item.tg_object_path, "root path (TG)": item.tg_root_path}
+    return MotionPainter(item.body_vertices(body_model=model), body_proxy(model), item.object_world_vertices(),
+                         item.obj_faces, item.joints[:, 0, :2], size=size, paths=paths)
+
+
+def _label(item: Interaction, t: int, contact: np.ndarray) -> str:
+    from dechoi_ros.render.shaded import CONTACT_PARTS
+
+    lift = item.object_centroids()[t, 2] - item.object_centroids()[0, 2]
+    on = [name for name, flag in zip(CONTACT_PARTS, contact[t]) if flag]
+    state = "no contact" if not on else ("both hands" if on[:2] == ["left hand", "right hand"] and len(on) == 2
+                                         else " + ".join(on))
+    return f"t = {t / item.fps:.2f} s   {state}   object {100 * lift:+.0f} cm"
 
 
 def interaction_gif(item: Interaction, out: str | Path, step: int = 2) -> Path:
     """Animated GIF of the whole window (every ``step``-th frame, played in real time)."""
-    from dechoi_ros.render.sequence import render_motion_gif
+    import imageio.v2 as imageio
 
-    paths = {}
-    if item.tg_object_path is not None:
-        paths["object path (TG)"] = item.tg_object_path
-    if item.tg_root_path is not None:
-        paths["root path (TG)"] = item.tg_root_path
-    return render_motion_gif(item.joints, item.object_world_vertices(), out, paths=paths,
-                             contact=item.hand_contact(), faces=item.obj_faces, fps=item.fps, step=step,
-                             title=item.instruction)
+    painter = motion_painter(item)
+    contact = part_contact(item)
+    frames = [np.asarray(painter.frame(t, tuple(contact[t]), _label(item, t, contact), item.instruction))
+              for t in range(0, item.num_frames, max(1, step))]
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimsave(out, frames, duration=1000.0 * max(1, step) / item.fps, loop=0)
+    return out
 
 
 def contact_sheet(item: Interaction, out: str | Path, panels: int = 8, cols: int = 4) -> Path:
-    """PNG grid of ``panels`` evenly spaced key frames; red skeleton = hand in contact with the object."""
-    from dechoi_ros.render.sequence import _mpl, draw_sequence
+    """PNG grid of ``panels`` evenly spaced key frames from one camera; red hands or feet = in contact."""
+    from PIL import Image, ImageDraw
 
-    plt, _ = _mpl()
+    painter = motion_painter(item, size=PANEL_SIZE)
+    contact = part_contact(item)
     frames = np.linspace(0, item.num_frames - 1, panels).round().astype(int)
-    contact = item.hand_contact()
-    verts = item.object_world_vertices()
-    centroids = item.object_centroids()
     rows = int(np.ceil(panels / cols))
-    fig = plt.figure(figsize=(3.2 * cols, 3.4 * rows + 0.4), dpi=90)
+    w, h = PANEL_SIZE
+    header = 26
+    sheet = Image.new("RGB", (cols * w, rows * h + header), (255, 255, 255))
+    ImageDraw.Draw(sheet).text((8, 7), f"{item.instruction}  ({item.obj_name}, {item.num_frames} frames)",
+                               fill=(10, 10, 10))
     for k, t in enumerate(frames):
-        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
-        state = "contact" if contact[t] else "free"
-        draw_sequence(ax, item.joints, verts, item.obj_faces, [int(t)], contact,
-                      f"t = {t / item.fps:.2f} s ({state})", centroids)
-    fig.suptitle(item.instruction, fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, out)
+        tile = painter.frame(int(t), tuple(contact[t]), _label(item, int(t), contact), legend=k == 0)
+        sheet.paste(tile, ((k % cols) * w, header + (k // cols) * h))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(out)
+    return out

@@ -94,12 +94,32 @@ class Interaction:
         local = self.obj_vertices.mean(axis=0)
         return np.einsum("tij,j->ti", self.obj_rot, local) + self.obj_trans
 
+    def object_contact_points(self) -> np.ndarray:
+        """(V + S, 3) the mesh vertices plus area-uniform surface samples, in the object's own frame.
+
+        Contact is a distance to the nearest of these points (the evaluation suite's convention,
+        :func:`dechoi_ros.evaluation.geometry.object_geometry`): a box has only 8 vertices, so a
+        hand on the middle of a face would be 20-30 cm from the nearest vertex and never count.
+        """
+        cached = self.__dict__.get("_contact_points")
+        if cached is None:
+            from dechoi_ros.objects.bps import surface_points
+
+            cached = np.concatenate([self.obj_vertices, surface_points(self.object_mesh())], axis=0)
+            self.__dict__["_contact_points"] = cached
+        return cached
+
+    def object_world_contact_points(self, frames: slice | np.ndarray | None = None) -> np.ndarray:
+        """(T', V + S, 3) :meth:`object_contact_points` placed in the world for ``frames``."""
+        sel = slice(None) if frames is None else frames
+        return np.einsum("tij,vj->tvi", self.obj_rot[sel], self.object_contact_points()) + self.obj_trans[sel][:, None]
+
     def hand_contact(self, threshold: float | None = None) -> np.ndarray:
-        """bool (T,): a hand joint is within ``threshold`` (default the metrics' 5 cm) of the object."""
+        """bool (T,): a hand joint is within ``threshold`` (default the metrics' 5 cm) of the object surface."""
         from dechoi_ros.metrics.contact import CONTACT_THRESHOLD, contact_labels
 
         limit = CONTACT_THRESHOLD if threshold is None else threshold
-        return contact_labels(self.joints[:, list(HAND_JOINTS)], self.object_world_vertices(), limit)
+        return contact_labels(self.joints[:, list(HAND_JOINTS)], self.object_world_contact_points(), limit)
 
     # ---- body ------------------------------------------------------------------------------------
     def body_vertices(self, frames: range | slice | list[int] | None = None, body_model=None) -> np.ndarray:
@@ -118,7 +138,7 @@ class Interaction:
     # ---- exchange --------------------------------------------------------------------------------
     def to_metrics_input(self, with_vertices: bool = False, body_model=None) -> dict[str, np.ndarray]:
         """The dict :func:`dechoi_ros.metrics.sequence.evaluate_sequence` reads."""
-        out = {"joints": self.joints, "obj_vertices": self.object_world_vertices(), "obj_rot": self.obj_rot,
+        out = {"joints": self.joints, "obj_vertices": self.object_world_contact_points(), "obj_rot": self.obj_rot,
                "obj_trans": self.obj_trans, "obj_centroid": self.object_centroids()}
         if with_vertices:
             out["vertices"] = self.body_vertices(body_model=body_model)

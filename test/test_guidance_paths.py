@@ -1,0 +1,122 @@
+"""TG path projection: an object rests until the person can reach it, and never sinks into the floor."""
+import torch
+from hypothesis import given, settings, strategies as st
+
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.guidance import GuidanceConfig
+from dechoi_ros.guidance.paths import RestUntilReachedHook
+from dechoi_ros.guidance.terms import onset_contact_loss
+from dechoi_ros.models.generators import make_generator
+from gen_fixtures import TINY_PIPELINE
+
+import pytest
+
+T = 40
+START = torch.tensor([[2.0, 0.0, 0.25]])
+
+
+def _tg():
+    tg = make_generator("tg", **TINY_PIPELINE)
+    lo, hi = torch.full((216,), -3.0), torch.full((216,), 3.0)
+    tg.set_normalization(lo, hi)
+    return tg
+
+
+def _box_points(half=(0.2, 0.2, 0.25), n=400, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    p = (torch.rand(n, 3, generator=g) * 2 - 1) * torch.tensor(half)
+    face = torch.randint(0, 3, (n,), generator=g)
+    sign = torch.where(torch.rand(n, generator=g) > 0.5, 1.0, -1.0)
+    p[torch.arange(n), face] = sign * torch.tensor(half)[face]
+    return p[None]
+
+
+def _paths(drift=0.1):
+    """Root walks from x = 0 to 1.6 (reaches the box near frame 30); the object drifts from frame 1."""
+    frames = torch.arange(T, dtype=torch.float32)
+    root = torch.stack([frames / (T - 1) * 1.6, torch.zeros(T), torch.full((T,), 0.9)], -1)
+    obj = START[0] + torch.stack([drift * frames / (T - 1), torch.zeros(T), -0.04 * torch.ones(T)], -1)
+    obj[0] = START[0]
+    return torch.cat([obj, root], -1)[None]
+
+
+def test_object_is_held_until_the_root_is_in_reach():
+    hook = RestUntilReachedHook(_tg(), _box_points(), START, reach=0.55)
+    paths = _paths()
+    out = hook.project(paths)
+    gap = (paths[0, :, 3] - (START[0, 0] - 0.2)).abs()  # root to the box's near face, along x
+    far = gap >= 0.55
+    assert far[:10].all() and not far[-5:].any()
+    assert torch.allclose(out[0, far, :2], START[0, :2].expand(int(far.sum()), 2))
+    # after the reach frame the object moves again, and the last frame keeps the planned goal
+    assert out[0, -1, 0] == pytest.approx(float(paths[0, -1, 0]))
+    assert out[0, -1, 0] > out[0, int(far.sum()), 0]
+    assert torch.equal(out[..., 3:], paths[..., 3:])  # the root path is not touched
+
+
+def test_projection_is_continuous_at_the_reach_frame():
+    hook = RestUntilReachedHook(_tg(), _box_points(), START, reach=0.55)
+    paths = _paths(drift=0.3)
+    out = hook.project(paths)
+    steps = (out[0, 1:, :2] - out[0, :-1, :2]).norm(dim=-1)
+    moving = steps[steps > 0]
+    first = int(torch.nonzero(steps > 0)[0])
+    drift_there = float((paths[0, first + 1, :2] - START[0, :2]).norm())
+    assert drift_there > 0.2                           # the plan had drifted 20+ cm by then...
+    assert moving.max() < 0.05                         # ...yet no step jumps: the rest is re-spread
+    assert torch.allclose(moving, moving.mean(), atol=1e-4)  # evenly, for a straight drift
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.floats(-0.3, 0.0), st.floats(0.0, 0.5))
+def test_object_never_below_its_resting_height(sink, lift):
+    hook = RestUntilReachedHook(_tg(), _box_points(), START, reach=0.55)
+    paths = _paths()
+    paths[0, 1:, 2] = 0.25
+    paths[0, 10:25, 2] = 0.25 + sink   # sinks while out of reach (held at its start anyway)
+    paths[0, 34:38, 2] = 0.25 + sink   # and after it is reached
+    paths[0, 38:, 2] = 0.25 + lift
+    out = hook.project(paths)
+    assert (out[0, :, 2] >= 0.25 - 1e-6).all()                       # a 0.5 m tall box: centroid >= 0.25
+    assert torch.allclose(out[0, 38:, 2], torch.tensor(0.25 + lift))  # a lift is kept
+
+
+def test_hook_works_in_normalised_units_and_rejects_bad_reach():
+    tg = _tg()
+    hook = RestUntilReachedHook(tg, _box_points(), START, reach=0.55)
+    paths = _paths()
+    x0 = tg.normalize(torch.zeros(1, T, 216).index_copy(-1, tg.channel_index, paths)).index_select(-1, tg.channel_index)
+    out = hook(x0)
+    lo, hi = tg.feat_lo[tg.channel_index], tg.feat_hi[tg.channel_index]
+    assert torch.allclose((out + 1) * 0.5 * (hi - lo) + lo, hook.project(paths), atol=1e-5)
+    with pytest.raises(DechoiError):
+        RestUntilReachedHook(tg, _box_points(), START, reach=0.0)
+    assert GuidanceConfig().rest_reach > 0  # on by default (measured, docs/results/guidance.md)
+
+
+def test_onset_term_pulls_the_nearest_effector_only_when_the_object_starts_moving():
+    t = 20
+    centroid = torch.zeros(1, t, 3)
+    centroid[0, 10:, 0] = torch.arange(t - 10) * 0.02  # at rest until frame 10, then 2 cm a frame
+    # effectors: left hand, right hand, left foot, right foot (object frame); the left foot is nearest
+    eff = torch.tensor([0.5, 0.0, 0.0, 0.5, 0.3, 0.0, 0.2, 0.0, 0.0, 0.6, 0.0, 0.0]).reshape(1, 1, 4, 3)
+    eff = eff.expand(1, t, 4, 3).clone().requires_grad_(True)
+    nearest = torch.zeros(1, t, 4, 3)
+    onset_contact_loss(eff, nearest, centroid, 0.005, 0.01, reach=0.6, frames=2, hands=2,
+                       hand_preference=0.15).backward()
+    pulled = eff.grad.norm(dim=-1)[0]  # (T, 4)
+    assert (pulled[9:14, 2] > 0).all()        # the left foot around the onset (first moved frame 11)
+    assert (pulled[:9] == 0).all() and (pulled[14:] == 0).all()
+    assert (pulled[:, [0, 1, 3]] == 0).all()  # nothing else
+
+
+def test_onset_term_prefers_a_hand_that_is_almost_as_near():
+    t = 6
+    centroid = torch.zeros(1, t, 3)
+    centroid[0, 3:, 0] = 0.05
+    eff = torch.tensor([0.25, 0, 0, 0.9, 0, 0, 0.15, 0, 0, 0.9, 0, 0]).reshape(1, 1, 4, 3)
+    eff = eff.expand(1, t, 4, 3).clone().requires_grad_(True)
+    onset_contact_loss(eff, torch.zeros(1, t, 4, 3), centroid, 0.005, 0.01, reach=0.6, frames=1,
+                       hands=2, hand_preference=0.15).backward()
+    g = eff.grad.norm(dim=-1)[0]
+    assert g[:, 0].sum() > 0 and g[:, 2].sum() == 0  # the hand 10 cm further than the foot wins
