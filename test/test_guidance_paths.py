@@ -120,3 +120,21 @@ def test_onset_term_prefers_a_hand_that_is_almost_as_near():
                        hands=2, hand_preference=0.15).backward()
     g = eff.grad.norm(dim=-1)[0]
     assert g[:, 0].sum() > 0 and g[:, 2].sum() == 0  # the hand 10 cm further than the foot wins
+
+
+def test_an_object_out_of_reach_does_not_float_when_it_ends_where_it_rests():
+    hook = RestUntilReachedHook(_tg(), _box_points(), START, reach=0.55)
+    paths = _paths(drift=0.0)
+    paths[0, 1:, 2] = 0.25
+    paths[0, 35:, 0] = torch.linspace(2.0, 3.5, T - 35)  # kicked: slides away from the person...
+    paths[0, 35:-1, 2] = 0.30                          # ...5 cm up in the air
+    paths[0, 32:35, 2] = 0.30                          # while the foot is on it (in reach), it may rise
+    out = hook.project(paths)
+    gap = out[0, :, 0] - 0.2 - paths[0, :, 3]          # root to the box's near face
+    far = gap >= 0.55
+    assert far[-3:].all() and not far[32:35].any()
+    assert torch.allclose(out[0, far, 2], torch.tensor(0.25))      # back on the floor once out of reach
+    assert torch.allclose(out[0, 32:35, 2], torch.tensor(0.30))    # within reach it is left alone
+    lifted = paths.clone()
+    lifted[0, -1, 2] = 0.9                                        # put on a shelf: ends higher
+    assert torch.allclose(hook.project(lifted)[0, -3:-1, 2], torch.tensor(0.30))

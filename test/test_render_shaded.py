@@ -76,3 +76,21 @@ def test_interaction_figures_are_written(tmp_path):
     assert Image.open(sheet).size == (2 * 360, 2 * 300 + 26)
     assert Image.open(gif).n_frames == 4
     assert part_contact(item).shape == (12, 4)
+
+
+def test_action_figures_time_the_touch_and_the_motion():
+    from dechoi_ros.synthesis.actions import action_figures
+    from test_synthesis_interaction import fake_interaction
+
+    item = fake_interaction(frames=12)
+    item.obj_rot[:] = np.eye(3)
+    item.obj_trans[:] = [1.0, 0.0, 0.1]
+    item.obj_trans[8:, 2] = 0.5                      # lifted 40 cm from frame 8
+    item.joints[:, :, :] = [0.0, 0.0, 1.0]           # everything far from the box...
+    top = item.obj_trans + [0.0, 0.0, 0.12]
+    item.joints[6:, 22] = top[6:]                    # ...until the left hand lands on its top at frame 6
+    item.metadata["goal_centroid"] = item.object_centroids()[-1]
+    fig = action_figures(item)
+    assert (fig["first_touch"], fig["first_move"]) == (6, 8)
+    assert fig["travel_before_touch"] == 0.0 and fig["foot_contact"] == 0.0
+    assert fig["hand_contact"] == 0.5 and abs(fig["max_lift"] - 0.4) < 1e-9 and fig["T_e"] < 1e-9

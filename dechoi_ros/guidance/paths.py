@@ -8,7 +8,9 @@ every sampler step the object path is held at its start until the root comes wit
 ``rest_reach`` (horizontally) of the object's surface; after that frame the path keeps
 its shape, with the offset it had drifted by fading out towards the conditioned goal.
 The object's centroid is also kept no lower than where its bottom would touch the floor
-(the TG otherwise sinks a box resting on the floor by a few centimetres).
+(the TG otherwise sinks a box resting on the floor by a few centimetres), and an object that
+starts and ends at one height is kept no higher than that while the root is out of reach of
+it (a kicked box slid 4-5 cm above the floor).
 
 ``rest_reach`` = 0.55 m covers 99.5 % of the training windows: their root is that close to
 the object's nearest surface point at the frame the object starts to move (median 0.34 m,
@@ -19,6 +21,9 @@ from __future__ import annotations
 import torch
 
 from dechoi_ros.errors import DechoiError
+
+#: m: a goal this close to the start height means the object ends where it rests (put back down)
+LEVEL_TOLERANCE = 0.02
 
 
 class RestUntilReachedHook:
@@ -51,9 +56,16 @@ class RestUntilReachedHook:
         span = (t - 1 - first).clamp(min=1).to(paths.dtype)
         fade = ((t - 1 - frames).to(paths.dtype) / span[:, None]).clamp(0.0, 1.0)  # 1 at `first`, 0 at the end
         held = torch.where(reached[..., None], obj - fade[..., None] * drift[:, None], self.start[:, None].to(paths))
-        # and never below the floor: the centroid at least as high as with the object's bottom on it
+        # never below the floor: the centroid at least as high as with the object's bottom on it
+        start_z = self.start[:, 2].to(paths)
         lowest = (-self.points[..., 2].amin(dim=1)).to(paths)  # (B,) centroid height of an object on the floor
-        z = torch.maximum(held[..., 2], torch.minimum(lowest, self.start[:, 2].to(paths))[:, None])
+        z = torch.maximum(held[..., 2], torch.minimum(lowest, start_z)[:, None])
+        # and an object nobody can hold does not float: when it starts and ends at one height (pushed,
+        # kicked, pulled, carried and put back down), it stays no higher than that while out of reach
+        around = held[..., None, :2] + self.points[:, None, :, :2].to(paths)  # (B, T, N, 2) surface now
+        unheld = (root[..., None, :2] - around).norm(dim=-1).amin(dim=-1) >= self.reach  # (B, T)
+        level = (held[:, -1, 2] - start_z).abs() < LEVEL_TOLERANCE  # (B,)
+        z = torch.where(unheld & level[:, None], torch.minimum(z, start_z[:, None]), z)
         return torch.cat([held[..., :2], z[..., None], root], dim=-1)
 
     def __call__(self, x0: torch.Tensor, x_t: torch.Tensor | None = None,
