@@ -10,13 +10,14 @@ from dechoi_ros.errors import DechoiError
 
 @dataclass(frozen=True)
 class GuidanceConfig:
-    """Weights and schedule of the guidance applied to every AG x0 estimate.
+    """Weights and schedule of the guidance applied to every AG x0 estimate, and the TG projection.
 
-    Distances are metres in the window's canonical frame (floor z = 0). The loss is
-    ``contact * L_contact + consistency * L_fk + floor * L_floor + sliding * L_slide``
-    (each a sum of squared metres, see :mod:`dechoi_ros.guidance.terms`); ``iterations``
-    plain gradient steps of size ``step_size`` act on the normalised x0 at every sampler
-    step whose timestep is at most ``max_timestep`` (of 1000).
+    Distances are metres in the window's canonical frame (floor z = 0). The AG loss is
+    ``contact * L_contact + moving_contact * L_moving + onset_contact * L_onset + consistency * L_fk
+    + floor * L_floor + sliding * L_slide`` (each a sum of squared metres, see
+    :mod:`dechoi_ros.guidance.terms`); ``iterations`` plain gradient steps of size ``step_size``
+    act on the normalised x0 at every sampler step whose timestep is at most ``max_timestep``
+    (of 1000). ``rest_reach`` > 0 also projects every TG x0 (:mod:`dechoi_ros.guidance.paths`).
     """
 
     contact: float = 2.0
