@@ -138,3 +138,22 @@ def test_an_object_out_of_reach_does_not_float_when_it_ends_where_it_rests():
     lifted = paths.clone()
     lifted[0, -1, 2] = 0.9                                        # put on a shelf: ends higher
     assert torch.allclose(hook.project(lifted)[0, -3:-1, 2], torch.tensor(0.30))
+
+
+def test_onset_term_ignores_a_carried_object_that_pauses():
+    t = 40
+    centroid = torch.zeros(1, t, 3)
+    centroid[0, 10:20, 0] = torch.arange(10) * 0.02                          # starts moving at frame 11
+    centroid[0, 20:23, 0] = centroid[0, 19, 0]                               # a 3-frame pause...
+    centroid[0, 23:, 0] = centroid[0, 19, 0] + torch.arange(1, t - 22) * 0.02  # ...and on again at 23
+    eff = torch.full((1, t, 4, 3), 0.1)
+
+    def pulled(rest_frames):
+        e = eff.clone().requires_grad_(True)
+        onset_contact_loss(e, torch.zeros(1, t, 4, 3), centroid, 0.005, 0.01, reach=0.6, frames=1,
+                           rest_frames=rest_frames).backward()
+        return torch.nonzero(e.grad.norm(dim=-1)[0].sum(-1)).flatten().tolist()
+
+    assert pulled(0) == [10, 11, 12, 22, 23, 24]
+    assert pulled(10) == [10, 11, 12]  # only the start after a long rest is an impact
+    assert GuidanceConfig().onset_rest_frames == 10

@@ -31,6 +31,8 @@ class GuidanceConfig:
     onset_reach: float = 0.6
     #: a hand is pulled rather than a foot unless the foot is this much (m) nearer the object
     onset_hand_preference: float = 0.15
+    #: an impact needs the object at rest for this many frames before it (0: any speed-up counts)
+    onset_rest_frames: int = 10
     #: TG projection (dechoi_ros.guidance.paths): the object path is held at its start until the
     #: root is within this horizontal distance (m) of the object's surface; 0 switches it off
     rest_reach: float = 0.55
@@ -69,6 +71,8 @@ class GuidanceConfig:
         for name in ("contact_gate", "gate_softness"):
             if getattr(self, name) <= 0:
                 raise DechoiError(f"guidance {name} must be > 0, got {getattr(self, name)!r}")
+        if int(self.onset_rest_frames) != self.onset_rest_frames or not 0 <= self.onset_rest_frames <= 60:
+            raise DechoiError(f"guidance onset_rest_frames must be an integer in 0..60, got {self.onset_rest_frames!r}")
         if int(self.iterations) != self.iterations or self.iterations < 0:
             raise DechoiError(f"guidance iterations must be a non-negative integer, got {self.iterations!r}")
         if int(self.max_timestep) != self.max_timestep or not 0 <= self.max_timestep <= 1000:

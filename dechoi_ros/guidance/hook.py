@@ -87,7 +87,8 @@ class GuidanceHook:
                 near_ends = nearest_points(local, self.points.to(local))
             out["onset_contact"] = cfg.onset_contact * onset_contact_loss(
                 local, near_ends, pose[1], cfg.moving_speed, cfg.contact_target, cfg.onset_reach,
-                hands=len(HAND_JOINTS), hand_preference=cfg.onset_hand_preference)
+                hands=len(HAND_JOINTS), hand_preference=cfg.onset_hand_preference,
+                rest_frames=int(cfg.onset_rest_frames))
         if cfg.consistency > 0:
             out["consistency"] = cfg.consistency * consistency_loss(fk, joints)
         if cfg.floor > 0:

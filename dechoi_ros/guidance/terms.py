@@ -139,7 +139,7 @@ def sliding_loss(joints: torch.Tensor, static_speed: float, static_height: float
 
 def onset_contact_loss(effectors: torch.Tensor, nearest: torch.Tensor, centroid: torch.Tensor, min_speed: float,
                        target: float, reach: float, frames: int = 3, hands: int = 2,
-                       hand_preference: float = 0.0) -> torch.Tensor:
+                       hand_preference: float = 0.0, rest_frames: int = 0) -> torch.Tensor:
     """At the frames where the object starts to move, the closest end effector is pulled onto it.
 
     ``effectors``/``nearest`` (B, T, E, 3) in the object frame (hands and feet); ``centroid``
@@ -148,13 +148,19 @@ def onset_contact_loss(effectors: torch.Tensor, nearest: torch.Tensor, centroid:
     rest-to-moving change (speed crossing ``min_speed`` m/frame) pull the effector nearest the
     object, if it is within ``reach`` (m), to ``target`` of the surface. The first ``hands``
     effectors are hands; they are chosen over a foot unless the foot is ``hand_preference`` (m)
-    nearer (a box on the floor is near the toes too when it is picked up).
+    nearer (a box on the floor is near the toes too when it is picked up). With ``rest_frames``
+    > 0 a change counts only after that many frames at rest (the first frame at rest or the
+    window start), so a carried object that slows down and speeds up again is no new impact.
     """
     with torch.no_grad():
         step = (centroid[:, 1:] - centroid[:, :-1]).norm(dim=-1)
         speed = torch.cat([step[:, :1], step], dim=1)  # (B, T): speed into frame t
         moving = speed > min_speed
         start = moving & ~torch.cat([moving[:, :1], moving[:, :-1]], dim=1)  # rest -> moving at t
+        if rest_frames > 0:  # ...after rest_frames frames at rest (frames before the window count as rest)
+            earlier = torch.nn.functional.pad(moving[:, None].float(), (rest_frames + 1, 0))[..., :-1]
+            recent = torch.nn.functional.max_pool1d(earlier, rest_frames, stride=1)[:, 0, -moving.shape[1]:] > 0
+            start = start & ~recent
         k = 2 * frames + 1
         near = torch.nn.functional.max_pool1d(start[:, None].float(), k, stride=1, padding=frames)[:, 0] > 0
     d = (effectors - nearest).norm(dim=-1)  # (B, T, E)
