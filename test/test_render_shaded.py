@@ -94,3 +94,17 @@ def test_action_figures_time_the_touch_and_the_motion():
     assert (fig["first_touch"], fig["first_move"]) == (6, 8)
     assert fig["travel_before_touch"] == 0.0 and fig["foot_contact"] == 0.0
     assert fig["hand_contact"] == 0.5 and abs(fig["max_lift"] - 0.4) < 1e-9 and fig["T_e"] < 1e-9
+
+
+def test_contact_sheet_panels_include_the_first_touch_and_the_highest_lift():
+    from dechoi_ros.synthesis.figures import key_frames
+    from test_synthesis_interaction import fake_interaction
+
+    item = fake_interaction(frames=120)
+    item.obj_trans[:, 2] = 0.1
+    item.obj_trans[70:90, 2] = np.linspace(0.1, 0.6, 20)  # highest at frame 89
+    contact = np.zeros((120, 4), bool)
+    contact[30:36, 2] = True                              # a 6-frame kick between even panels
+    frames = key_frames(item, contact, 8)
+    assert len(frames) == 8 and frames[0] == 0 and frames[-1] == 119
+    assert 30 in frames and 89 in frames and np.all(np.diff(frames) > 0)

@@ -65,13 +65,30 @@ def interaction_gif(item: Interaction, out: str | Path, step: int = 2) -> Path:
     return out
 
 
+def key_frames(item: Interaction, contact: np.ndarray, panels: int) -> np.ndarray:
+    """``panels`` evenly spaced frames, with the nearest ones moved onto the moments a viewer looks for:
+    the first touch (a kick lasts a few frames and falls between even panels) and the highest lift."""
+    frames = np.linspace(0, item.num_frames - 1, panels).round().astype(int)
+    touch = contact.any(axis=1)
+    events = [int(np.argmax(touch))] if touch.any() else []
+    lift = item.object_centroids()[:, 2] - item.object_centroids()[0, 2]
+    if lift.max() > 0.05:
+        events.append(int(np.argmax(lift)))
+    for t in events:
+        free = [k for k in range(1, panels - 1) if frames[k] not in events]  # keep the first and last panels
+        if t not in frames and free:
+            k = min(free, key=lambda k: abs(frames[k] - t))
+            frames[k] = t
+    return np.sort(frames)
+
+
 def contact_sheet(item: Interaction, out: str | Path, panels: int = 8, cols: int = 4) -> Path:
     """PNG grid of ``panels`` evenly spaced key frames from one camera; red hands or feet = in contact."""
     from PIL import Image, ImageDraw
 
     painter = motion_painter(item, size=PANEL_SIZE)
     contact = part_contact(item)
-    frames = np.linspace(0, item.num_frames - 1, panels).round().astype(int)
+    frames = key_frames(item, contact, panels)
     rows = int(np.ceil(panels / cols))
     w, h = PANEL_SIZE
     header = 26
