@@ -118,7 +118,7 @@ def test_guidance_option_changes_only_the_guided_rows(windows, gens):
 
     args = (gens, windows.features, windows.bps, windows.text, "ddim", 2)
     plain = generate("dechoi", *args, seed=0)
-    off = generate("dechoi", *args, seed=0, guidance={"iterations": 0})
+    off = generate("dechoi", *args, seed=0, guidance={"iterations": 0, "rest_reach": 0})
     guided = generate("dechoi", *args, seed=0, guidance={})
     assert np.array_equal(plain, off)  # a guidance that does nothing leaves the samples alone
     assert np.abs(guided - plain).max() > 1e-4

@@ -83,7 +83,7 @@ class GuidanceConfig:
 
     @property
     def active(self) -> bool:
-        """Whether the guidance changes anything at all."""
+        """Whether the AG guidance changes anything at all (the TG projection is ``rest_reach`` > 0)."""
         return self.iterations > 0 and self.step_size > 0 and (
             self.contact > 0 or self.moving_contact > 0 or self.onset_contact > 0 or self.consistency > 0
             or self.floor > 0 or self.sliding > 0)
