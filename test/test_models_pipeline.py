@@ -92,3 +92,13 @@ def test_from_pretrained_with_the_bundled_text_encoder(tmp_path):
     assert out["features"].shape == (1, 120, 216) and torch.isfinite(out["features"]).all()
     same = pipe.generate(f[:, 0], f[:, -1, OBJ_POS], data.bps_table[:1], ["lift the box"], sampler="ddim", steps=3)
     assert torch.equal(out["features"], same["features"])
+
+
+def test_normalizer_is_the_checkpoints_normalisation(setup):
+    """Data fed to a pipeline is normalised with its own ranges, not the data folder's stats."""
+    import numpy as np
+
+    pipe, _, _ = setup
+    metric = torch.randn(2, 5, 216) * 0.5
+    ours = pipe.normalizer().normalize(metric.numpy().astype(np.float64))
+    assert np.allclose(ours, pipe.normalize(metric).numpy(), atol=1e-5)

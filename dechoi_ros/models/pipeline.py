@@ -91,6 +91,15 @@ class DecHOIPipeline:
         """Normalised features (..., 216) -> metres for positions."""
         return self.ag.denormalize(torch.as_tensor(features, dtype=torch.float32, device=self.device))
 
+    def normalizer(self):
+        """The checkpoints' normalisation as a :class:`~dechoi_ros.data.normalization.Normalizer`, for
+        datasets fed to this pipeline (a dataset folder's own stats differ once its data is regenerated)."""
+        from dechoi_ros.data.normalization import POSITION_CHANNELS, Normalizer
+
+        idx = list(POSITION_CHANNELS)
+        return Normalizer(self.ag.feat_lo[idx].detach().cpu().double().numpy(),
+                          self.ag.feat_hi[idx].detach().cpu().double().numpy())
+
     def goal_to_normalized(self, goal_xyz_metres: torch.Tensor) -> torch.Tensor:
         """Goal centroid in metres (B, 3) -> normalised object-position units."""
         lo, hi = self.ag.feat_lo[OBJ_POS], self.ag.feat_hi[OBJ_POS]

@@ -117,12 +117,13 @@ def main(argv: list[str] | None = None) -> int:
         config = GuidanceConfig.from_dict(json.loads(args.guidance_config))
     modes = {"off": [None], "on": [config], "both": [None, config]}[args.guidance]
 
-    from dechoi_ros.data.dataset import WindowDataset, load_stats
+    from dechoi_ros.data.dataset import WindowDataset
     from dechoi_ros.models.pipeline import DecHOIPipeline
     from dechoi_ros.training.data import window_tensors
 
     pipe = DecHOIPipeline.from_pretrained(args.checkpoints)
-    test = window_tensors(WindowDataset(args.data, "test", "first", load_stats(args.data)))
+    # normalised as the checkpoints were trained, whatever this data folder's own stats say
+    test = window_tensors(WindowDataset(args.data, "test", "first", pipe.normalizer()))
     n = min(args.windows, len(test))
     windows = type(test)(test.features[:n], test.bps_table, test.bps_index[:n], test.rest_offsets[:n], test.texts[:n])
     results = []
