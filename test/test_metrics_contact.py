@@ -75,3 +75,18 @@ def test_f1_between_precision_and_recall_bounds(labels, seed):
     p, r, f1 = contact_precision_recall_f1(pred, gt)
     assert 0.0 <= f1 <= max(p, r) + 1e-12
     assert f1 >= min(p, r) - 1e-12
+
+
+def test_travel_before_contact_measures_motion_before_the_first_touch():
+    import numpy as np
+
+    from dechoi_ros.metrics.contact import travel_before_contact
+
+    centroid = np.zeros((10, 3))
+    centroid[:, 0] = np.linspace(0.0, 0.09, 10)  # 1 cm a frame
+    touching = np.zeros(10, bool)
+    touching[4:] = True
+    first, travel = travel_before_contact(centroid, touching)
+    assert first == 4 and abs(travel - 0.03) < 1e-12
+    assert travel_before_contact(centroid, np.zeros(10, bool))[0] == -1
+    assert travel_before_contact(centroid, np.ones(10, bool)) == (0, 0.0)

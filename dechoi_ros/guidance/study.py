@@ -68,13 +68,12 @@ def action_diagnostics(arrays: dict[str, np.ndarray], text: str) -> dict[str, fl
     """Whether a window reads as its action: how far the object travels before any hand or foot touches it
     (m; a box sliding to the person on its own), and for a kick the nearest the feet come to it (m, else NaN)."""
     from dechoi_ros.body.skeleton import FOOT_JOINTS, HAND_JOINTS
-    from dechoi_ros.metrics.contact import CONTACT_THRESHOLD, hand_object_distance
+    from dechoi_ros.metrics.contact import CONTACT_THRESHOLD, hand_object_distance, travel_before_contact
 
     joints, points, centroid = arrays["joints"], arrays["obj_vertices"], arrays["obj_centroid"]
     feet = hand_object_distance(joints[:, list(FOOT_JOINTS)], points)
     touch = np.minimum(hand_object_distance(joints[:, list(HAND_JOINTS)], points), feet) < CONTACT_THRESHOLD
-    first = int(np.argmax(touch)) if touch.any() else len(touch)
-    travel = float(np.linalg.norm(centroid[:first] - centroid[0], axis=-1).max()) if first > 0 else 0.0
+    _, travel = travel_before_contact(centroid, touch)
     kick = float(feet.min()) if "kick" in text.lower() else np.nan
     return {"pre_contact_travel": travel, "kick_foot": kick}
 

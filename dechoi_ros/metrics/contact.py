@@ -67,3 +67,16 @@ def contact_percent(labels: np.ndarray) -> float:
     """C_%: the fraction (0..1) of frames in contact; NaN for an empty sequence."""
     lab = np.asarray(labels, dtype=bool)
     return float(lab.mean()) if lab.size else float("nan")
+
+
+def travel_before_contact(centroid: np.ndarray, touching: np.ndarray) -> tuple[int, float]:
+    """(first frame touching or -1, the object's largest displacement (m) from its start before it).
+
+    ``centroid`` (T, 3) is the object path and ``touching`` bool (T,) whether any body part
+    touches it: an object that moves before anyone touches it reads as sliding on its own.
+    """
+    touching = np.asarray(touching, dtype=bool)
+    first = int(np.argmax(touching)) if touching.any() else -1
+    before = np.asarray(centroid, np.float64)[: first if first >= 0 else len(touching)]
+    travel = float(np.linalg.norm(before - before[0], axis=-1).max()) if len(before) else 0.0
+    return first, travel

@@ -166,30 +166,6 @@ def render_dataset_sheet(data_dir: str | Path, out: str | Path, split: str = "tr
     return render_contact_sheet(items, out, frames)
 
 
-class _Camera:
-    """A fixed orthographic view (elevation/azimuth like matplotlib's) fitted to the scene bounds."""
-
-    def __init__(self, points: np.ndarray, size: int, elev: float = 25.0, azim: float = -60.0, pad: float = 0.15):
-        e, a = np.radians(elev), np.radians(azim)
-        # camera axes: right, up (screen), towards the viewer
-        self.right = np.array([-np.sin(a), np.cos(a), 0.0])
-        self.up = np.array([-np.sin(e) * np.cos(a), -np.sin(e) * np.sin(a), np.cos(e)])
-        self.back = np.cross(self.right, self.up)
-        uv = np.stack([points @ self.right, points @ self.up], -1)
-        lo, hi = uv.min(0), uv.max(0)
-        span = float(max(hi - lo)) * (1 + 2 * pad) + 1e-6
-        self.center = (lo + hi) / 2
-        self.scale = size / span
-        self.size = size
-
-    def project(self, p: np.ndarray) -> np.ndarray:
-        uv = np.stack([p @ self.right, p @ self.up], -1) - self.center
-        return np.stack([self.size / 2 + uv[..., 0] * self.scale, self.size / 2 - uv[..., 1] * self.scale], -1)
-
-    def depth(self, p: np.ndarray) -> np.ndarray:
-        return p @ self.back
-
-
 def render_motion_gif(joints: np.ndarray, obj_vertices: np.ndarray | None, out: str | Path,
                       paths: dict[str, np.ndarray] | None = None, contact: np.ndarray | None = None,
                       faces: np.ndarray | None = None, fps: int = 30, step: int = 1, title: str | None = None,
@@ -202,6 +178,8 @@ def render_motion_gif(joints: np.ndarray, obj_vertices: np.ndarray | None, out: 
     import imageio.v2 as imageio
     from PIL import Image, ImageDraw
 
+    from dechoi_ros.render.shaded import OrthoCamera
+
     joints = np.asarray(joints, np.float64)
     T = len(joints)
     pts = [joints.reshape(-1, 3)]
@@ -211,7 +189,7 @@ def render_motion_gif(joints: np.ndarray, obj_vertices: np.ndarray | None, out: 
     pts = np.concatenate(pts)
     lo, hi = pts.min(0) - 0.3, pts.max(0) + 0.3
     floor = np.array([[lo[0], lo[1], 0], [hi[0], lo[1], 0], [hi[0], hi[1], 0], [lo[0], hi[1], 0]])
-    cam = _Camera(np.concatenate([pts, floor]), size)
+    cam = OrthoCamera(np.concatenate([pts, floor]), (size, size), elev=25.0, azim=-60.0, pad=0.15)
     base = Image.new("RGB", (size, size), (250, 250, 250))
     draw = ImageDraw.Draw(base)
     draw.polygon([tuple(p) for p in cam.project(floor)], fill=(222, 222, 222))

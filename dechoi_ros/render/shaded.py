@@ -116,9 +116,14 @@ def side_azimuth(root_xy: np.ndarray, object_xy: np.ndarray) -> float:
     return float(np.degrees(heading) - 90.0)
 
 
+def _normals(tris: np.ndarray) -> np.ndarray:
+    """(F, 3) unnormalised normals of triangles (F, 3, 3) by their winding."""
+    return np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+
+
 def _shade(tris: np.ndarray, light: np.ndarray, base: np.ndarray) -> np.ndarray:
     """uint8 (F, 3) Lambert colours (two-sided) of triangles with base colour (3,) or (F, 3)."""
-    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    n = _normals(tris)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
     lam = np.abs(n @ light)
     return np.clip(np.asarray(base, float) * (0.42 + 0.58 * lam)[:, None], 0, 255).astype(np.uint8)
@@ -143,8 +148,7 @@ def _subdivided(vertices: np.ndarray, faces: np.ndarray, max_faces: int = OBJECT
 
 
 def _facing(tris: np.ndarray, back: np.ndarray) -> np.ndarray:
-    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    return n @ back > 0.0
+    return _normals(tris) @ back > 0.0
 
 
 class MotionPainter:

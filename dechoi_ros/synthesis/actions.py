@@ -28,18 +28,17 @@ MOVED = 0.03  # m: the object has started to move
 
 def action_figures(item) -> dict[str, float]:
     """The figures of one :class:`~dechoi_ros.synthesis.interaction.Interaction` (frames, metres, fractions)."""
+    from dechoi_ros.metrics.contact import travel_before_contact
     from dechoi_ros.synthesis.figures import part_contact
 
     parts = part_contact(item)
-    touch = parts.any(axis=1)
     centroid = item.object_centroids()
     moved = np.linalg.norm(centroid - centroid[0], axis=1)
-    first_touch = int(np.argmax(touch)) if touch.any() else -1
+    first_touch, travel = travel_before_contact(centroid, parts.any(axis=1))
     first_move = int(np.argmax(moved > MOVED)) if (moved > MOVED).any() else -1
-    before = moved[: first_touch if first_touch >= 0 else len(moved)]
-    return {"first_touch": first_touch, "first_move": first_move,
-            "travel_before_touch": float(before.max()) if len(before) else 0.0,
-            "hand_contact": float(parts[:, :2].any(axis=1).mean()), "foot_contact": float(parts[:, 2:].any(axis=1).mean()),
+    return {"first_touch": first_touch, "first_move": first_move, "travel_before_touch": travel,
+            "hand_contact": float(parts[:, :2].any(axis=1).mean()),
+            "foot_contact": float(parts[:, 2:].any(axis=1).mean()),
             "max_lift": float((centroid[:, 2] - centroid[0, 2]).max()),
             "T_e": float(np.linalg.norm(centroid[-1] - np.asarray(item.metadata["goal_centroid"])))}
 
