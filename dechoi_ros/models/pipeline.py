@@ -121,6 +121,56 @@ class DecHOIPipeline:
                 raise DechoiError(f"{name} contains NaN or infinite values")
         return b
 
+    def _inputs(self, start_features, goal_xyz, bps, texts, goal_in_metres: bool, text_features):
+        """Checked tensors on the device: (start, goal normalised, bps, text features, batch size)."""
+        dev = self.device
+        start = torch.as_tensor(start_features, dtype=torch.float32, device=dev)
+        goal = torch.as_tensor(goal_xyz, dtype=torch.float32, device=dev)
+        bps = torch.as_tensor(bps, dtype=torch.float32, device=dev)
+        texts = [texts] if isinstance(texts, str) else list(texts)
+        b = self._check(start, goal, bps, texts)
+        if any(not t.strip() for t in texts):
+            raise DechoiError("instruction is empty")
+        if goal_in_metres:
+            goal = self.goal_to_normalized(goal)
+        if text_features is None:
+            if self.text_encoder is None:
+                raise DechoiError("no text encoder: pass text_encoder to from_pretrained or text_features")
+            text_features = self.text_encoder.encode(texts)
+        return start, goal, bps, text_features.to(dev), b
+
+    def _sampler(self, sampler: str | None, steps: int | None) -> tuple[str, int | None]:
+        if sampler is None:
+            sampler, steps = self.default_sampler, steps if steps is not None else self.default_steps
+        steps = DEFAULT_STEPS[sampler] if steps is None and sampler in DEFAULT_STEPS else steps
+        return sampler, steps
+
+    def _condition(self, start: torch.Tensor, goal: torch.Tensor, num_frames: int) -> torch.Tensor:
+        cond = torch.zeros(start.shape[0], num_frames, FEATURE_DIM, device=self.device)
+        cond[:, 0] = start
+        cond[:, -1, OBJ_POS] = goal
+        return cond
+
+    @torch.no_grad()
+    def generate_paths(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str | None = None,
+                       steps: int | None = None, seed: int = 0, goal_in_metres: bool = False,
+                       num_frames: int = WINDOW, text_features=None, tg_x0_hook: Callable | None = None,
+                       progress: bool = False) -> torch.Tensor:
+        """The trajectory generator alone: (B, T, 6) normalised object-centroid + root paths.
+
+        The ROS graph runs the two generators in two nodes; this is the first half of
+        :meth:`generate` (same inputs, same conditions). The seed drives this call's own
+        ``torch.Generator``, so ``generate_paths`` then ``generate(trajectories=...)`` with the
+        same seed draws other AG noise than one :meth:`generate` call (deterministic either way).
+        """
+        start, goal, bps, text_features, _ = self._inputs(start_features, goal_xyz, bps, texts, goal_in_metres,
+                                                          text_features)
+        gen = torch.Generator(device=self.device).manual_seed(int(seed))
+        sampler, steps = self._sampler(sampler, steps)
+        cond = self._condition(start, goal, num_frames)
+        return self.tg.sample(cond, bps, text_features, make_sampler(sampler, steps), gen,
+                              x0_hook=tg_x0_hook, progress=progress)
+
     @torch.no_grad()
     def generate(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str | None = None,
                  steps: int | None = None, seed: int = 0, trajectories=None, goal_in_metres: bool = False,
@@ -146,28 +196,12 @@ class DecHOIPipeline:
             ``tg_paths`` (B, T, 6) normalised paths the AG followed.
         """
         dev = self.device
-        start = torch.as_tensor(start_features, dtype=torch.float32, device=dev)
-        goal = torch.as_tensor(goal_xyz, dtype=torch.float32, device=dev)
-        bps = torch.as_tensor(bps, dtype=torch.float32, device=dev)
-        texts = [texts] if isinstance(texts, str) else list(texts)
-        b = self._check(start, goal, bps, texts)
-        if any(not t.strip() for t in texts):
-            raise DechoiError("instruction is empty")
-        if goal_in_metres:
-            goal = self.goal_to_normalized(goal)
-        if text_features is None:
-            if self.text_encoder is None:
-                raise DechoiError("no text encoder: pass text_encoder to from_pretrained or text_features")
-            text_features = self.text_encoder.encode(texts)
-        text_features = text_features.to(dev)
+        start, goal, bps, text_features, b = self._inputs(start_features, goal_xyz, bps, texts, goal_in_metres,
+                                                          text_features)
         gen = torch.Generator(device=dev).manual_seed(int(seed))
-        if sampler is None:
-            sampler, steps = self.default_sampler, steps if steps is not None else self.default_steps
-        steps = DEFAULT_STEPS[sampler] if steps is None and sampler in DEFAULT_STEPS else steps
+        sampler, steps = self._sampler(sampler, steps)
 
-        cond = torch.zeros(b, num_frames, FEATURE_DIM, device=dev)
-        cond[:, 0] = start
-        cond[:, -1, OBJ_POS] = goal
+        cond = self._condition(start, goal, num_frames)
         if trajectories is None:
             paths = self.tg.sample(cond, bps, text_features, make_sampler(sampler, steps), gen,
                                   x0_hook=tg_x0_hook, progress=progress)

@@ -128,9 +128,7 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     yaw, offset = prep.yaw, prep.offset
 
     n = request.num_samples
-    start = pipeline.normalize(torch.as_tensor(sample["features"][0], dtype=torch.float32)).expand(n, -1)
-    bps = torch.as_tensor(sample["bps"], dtype=torch.float32)[None].expand(n, -1, -1)
-    goal = torch.as_tensor(goal_canon, dtype=torch.float32)[None].expand(n, -1)
+    start, bps, goal = condition_tensors(prep, pipeline, n)
     t1 = time.perf_counter()
     sampler, steps = _sampler_and_steps(request, pipeline)
     guidance = request.guidance_config()
@@ -149,13 +147,27 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
                                        record, goal_world))
     wall = time.perf_counter() - t0
     for item in results:
-        item.metadata.update({
-            "sampler": sampler, "steps": steps, "seed": request.seed,
-            "guidance": None if guidance is None else guidance.to_dict(),
-            "wall_s": round(wall, 3), "generate_s": round(t2 - t1, 3), "num_samples": n,
-            "checkpoints": _checkpoint_summary(getattr(pipeline, "meta", {})),
-        })
+        record_provenance(item, pipeline, sampler, steps, request.seed, guidance, wall, t2 - t1, n)
     return results[0] if n == 1 else results
+
+
+def condition_tensors(prep: PreparedRequest, pipeline, n: int = 1) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(start (n, 216) normalised, bps (n, 1024, 3), goal (n, 3) canonical metres) of a prepared request."""
+    start = pipeline.normalize(torch.as_tensor(prep.sample["features"][0], dtype=torch.float32)).expand(n, -1)
+    bps = torch.as_tensor(prep.sample["bps"], dtype=torch.float32)[None].expand(n, -1, -1)
+    goal = torch.as_tensor(prep.goal_canon, dtype=torch.float32)[None].expand(n, -1)
+    return start, bps, goal
+
+
+def record_provenance(item: Interaction, pipeline, sampler: str, steps: int, seed: int, guidance, wall_s: float,
+                      generate_s: float, n: int = 1) -> None:
+    """Sampler, seed, guidance, timings and checkpoint steps in ``item.metadata`` (saved with the npz)."""
+    item.metadata.update({
+        "sampler": sampler, "steps": steps, "seed": seed,
+        "guidance": None if guidance is None else guidance.to_dict(),
+        "wall_s": round(wall_s, 3), "generate_s": round(generate_s, 3), "num_samples": n,
+        "checkpoints": _checkpoint_summary(getattr(pipeline, "meta", {})),
+    })
 
 
 def _checkpoint_summary(meta: dict) -> dict:

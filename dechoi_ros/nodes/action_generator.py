@@ -1,0 +1,144 @@
+"""action_generator: the AG as a node. The TG's two paths in, the full body and object motion out.
+
+In: object_path + human_path (matched to each other and to their goal by the header stamp), the same
+conditions as the trajectory generator (instruction, object, object_pose, human state, object_goal:
+frozen per goal stamp, so the body is filled in under exactly the conditions the paths were planned
+with). Out, all with the goal's header: joint_trajectory (JointTrajectory, ``<joint>_rx/_ry/_rz``
+axis-angles at 30 Hz), body_trajectory (MultiDOFJointTrajectory: ``object`` then the 24 skeleton joints,
+``pelvis`` first), markers (MarkerArray for RViz), and joint_states streamed at 30 Hz while the motion
+plays (parameter ``stream_joint_states``).
+"""
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from dechoi_ros.data.layout import FPS, WINDOW
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.nodes.base import DechoiNode, node_main
+from dechoi_ros.nodes.generator_inputs import GENERATOR_PARAMS, MAX_PENDING, GeneratorInputs
+from dechoi_ros.nodes.models import shared_pipeline, text_features
+from dechoi_ros.nodes.params import ParamSpec
+from msg_adapters.interaction import interaction_to_messages
+from msg_adapters.joints import axis_angles_to_joint_state
+from msg_adapters.markers import interaction_markers, object_marker, skeleton_marker
+from msg_adapters.path import path_positions, path_times
+from msg_adapters.stamps import stamp_key
+
+ACTION_PARAMS = GENERATOR_PARAMS + (
+    ParamSpec("stream_joint_states", True, "stream joint_states at 30 Hz while a motion plays"),
+    ParamSpec("publish_markers", True, "publish RViz markers of each motion"),
+)
+
+
+class ActionGeneratorNode(GeneratorInputs, DechoiNode):
+    PARAMS = ACTION_PARAMS
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("action_generator", worker=True, **kwargs)
+        t0 = time.perf_counter()
+        self.pipeline = shared_pipeline(self.params.checkpoints, self.params.torch_threads)
+        self.joint_trajectory_pub = self.advertise(JointTrajectory, "joint_trajectory")
+        self.body_trajectory_pub = self.advertise(MultiDOFJointTrajectory, "body_trajectory")
+        self.markers_pub = self.advertise(MarkerArray, "markers")
+        self.joint_states_pub = self.advertise(JointState, "joint_states")
+        self.setup_inputs()
+        self.paths: OrderedDict[tuple[int, int], dict[str, Path]] = OrderedDict()
+        self.subscribe(PoseStamped, "object_goal", self._on_goal)
+        self.subscribe(Path, "object_path", lambda m: self._on_path("object", m))
+        self.subscribe(Path, "human_path", lambda m: self._on_path("human", m))
+        self._stream: tuple[float, object] | None = None
+        self._stream_timer = self.create_timer(1.0 / FPS, self._stream_step)
+        if self.params.warmup:
+            self._warm_up()
+        self.health.set("load_s", f"{time.perf_counter() - t0:.2f}")
+        self.get_logger().info(f"ready in {time.perf_counter() - t0:.1f} s")
+
+    def _warm_up(self) -> None:
+        from dechoi_ros.synthesis.request import SynthesisRequest
+        from dechoi_ros.synthesis.staged import generate_actions, generate_paths
+
+        req = SynthesisRequest("Lift the box.", "largebox", [1.5, 0.5])
+        generate_actions(req, generate_paths(req, self.pipeline), self.pipeline)
+
+    # ---------------------------------------------------------------- inputs
+    def _on_goal(self, msg: PoseStamped) -> None:
+        self.goal_request(msg)  # snapshots the conditions under the goal's stamp
+
+    def _on_path(self, which: str, msg: Path) -> None:
+        positions = path_positions(msg)
+        times = path_times(msg)
+        if len(positions) != WINDOW:
+            raise DechoiError(f"{which}_path has {len(positions)} poses, the action generator takes {WINDOW}")
+        if len(times) > 1 and not np.allclose(np.diff(times), 1.0 / FPS, atol=1e-3):
+            raise DechoiError(f"{which}_path poses are not {FPS} Hz apart")
+        key = stamp_key(msg.header)
+        pair = self.paths.setdefault(key, {})
+        pair[which] = msg
+        while len(self.paths) > MAX_PENDING:
+            self.paths.popitem(last=False)
+        if len(pair) < 2:
+            return
+        del self.paths[key]
+        goal = self.snapshots.get(key)
+        if goal is None:
+            raise DechoiError(f"paths stamped {key[0]}.{key[1]:09d} match no object_goal this node received")
+        obj, human = path_positions(pair["object"]), path_positions(pair["human"])
+        self.health.count("requests")
+        self.submit("paths", lambda: self._fill(goal, obj, human))
+
+    # ------------------------------------------------------------------ work
+    def _fill(self, goal, object_path: np.ndarray, root_path: np.ndarray) -> None:
+        from dechoi_ros.synthesis.staged import PathPlan, generate_actions
+
+        feats = text_features(self.pipeline, goal.request.instruction)
+        plan = PathPlan(object_path, root_path, object_path[-1], {})
+        item = generate_actions(goal.request, plan, self.pipeline, text_features=feats)
+        self.publish_motion(item, goal.header)
+        self.health.served(self.get_clock().now().nanoseconds * 1e-9 - goal.received_s)
+
+    def publish_motion(self, item, header, stream_from: int = 0) -> None:
+        msgs = interaction_to_messages(item, header.frame_id, header.stamp)
+        self.joint_trajectory_pub.publish(msgs.joint_trajectory)
+        self.body_trajectory_pub.publish(msgs.body_trajectory)
+        if self.params.publish_markers:
+            self.markers_pub.publish(interaction_markers(item, header.frame_id, header.stamp))
+        if self.params.stream_joint_states:
+            aa = np.concatenate([item.root_orient[:, None], item.pose_body.reshape(-1, 21, 3)], axis=1)
+            self._stream = (time.monotonic() - stream_from / FPS, item, aa, header.frame_id)
+
+    def _stream_step(self) -> None:
+        """Publish the frame of the playing motion that is due now (30 Hz timer)."""
+        if self._stream is None:
+            return
+        t0, item, aa, frame_id = self._stream
+        f = int((time.monotonic() - t0) * FPS)
+        if f >= len(aa):
+            self._stream = None
+            return
+        stamp = self.get_clock().now().to_msg()
+        self.joint_states_pub.publish(axis_angles_to_joint_state(aa[f], stamp))
+        if self.params.publish_markers and f % 3 == 0:
+            header = self.get_clock().now().to_msg()
+            from msg_adapters.stamps import make_header
+
+            h = make_header(frame_id, header)
+            arr = MarkerArray(markers=[skeleton_marker(item.joints[f], h),
+                                       object_marker(item.obj_vertices, item.obj_faces, item.obj_rot[f],
+                                                     item.obj_trans[f], h)])
+            self.markers_pub.publish(arr)
+
+
+def main(args=None) -> None:
+    node_main(ActionGeneratorNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,37 @@
+"""Models shared by the nodes of one process: loaded once, warmed up once.
+
+In the one-process launch (``dechoi launch --mode process``... see the launcher) the
+trajectory and action generator nodes share one :class:`DecHOIPipeline` (one
+copy of the weights and the text encoder); as child processes each loads its own.
+Text encoding is serialised by a lock because the tokenizer is not re-entrant.
+"""
+from __future__ import annotations
+
+import threading
+from functools import lru_cache
+
+TEXT_LOCK = threading.Lock()
+_LOAD_LOCK = threading.Lock()
+
+
+@lru_cache(maxsize=4)
+def _load(checkpoints: str, threads: int):
+    import torch
+
+    from dechoi_ros.synthesis.api import load_pipeline
+
+    if threads > 0:
+        torch.set_num_threads(threads)
+    return load_pipeline(checkpoints or None)
+
+
+def shared_pipeline(checkpoints: str = "", threads: int = 0):
+    """The pipeline of ``checkpoints`` ('' = shipped), loaded once per process."""
+    with _LOAD_LOCK:
+        return _load(str(checkpoints or ""), int(threads))
+
+
+def text_features(pipeline, text: str):
+    """Token features of one instruction (cached by the encoder), under the process-wide text lock."""
+    with TEXT_LOCK:
+        return pipeline.text_encoder.encode([text])
