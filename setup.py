@@ -21,6 +21,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     python_requires=">=3.10",
     install_requires=[
@@ -64,6 +65,11 @@ setup(
     entry_points={
         "console_scripts": [
             "dechoi = dechoi_ros.cli:main",
+            # one console script a node: `ros2 run dechoi_ros NAME` in a colcon install
+            "trajectory_generator = dechoi_ros.nodes.trajectory_generator:main",
+            "action_generator = dechoi_ros.nodes.action_generator:main",
+            "dynaplan = dechoi_ros.nodes.dynaplan:main",
+            "obstacle_predictor = dechoi_ros.nodes.obstacle_predictor:main",
         ],
     },
 )

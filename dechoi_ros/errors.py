@@ -21,3 +21,7 @@ class BodyModelError(DechoiError):
 
 class ObjectError(DechoiError):
     """An unknown object name or an unreadable mesh."""
+
+
+class MessageError(DechoiError):
+    """A ROS message is malformed: one line naming the field."""

@@ -45,6 +45,8 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
         super().__init__("action_generator", worker=True, **kwargs)
         t0 = time.perf_counter()
         self.pipeline = shared_pipeline(self.params.checkpoints, self.params.torch_threads)
+        if self.params.warmup:  # before any topic exists: once discovered, the node is ready
+            self._warm_up()
         self.joint_trajectory_pub = self.advertise(JointTrajectory, "joint_trajectory")
         self.body_trajectory_pub = self.advertise(MultiDOFJointTrajectory, "body_trajectory")
         self.markers_pub = self.advertise(MarkerArray, "markers")
@@ -56,8 +58,6 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
         self.subscribe(Path, "human_path", lambda m: self._on_path("human", m))
         self._stream: tuple[float, object] | None = None
         self._stream_timer = self.create_timer(1.0 / FPS, self._stream_step)
-        if self.params.warmup:
-            self._warm_up()
         self.health.set("load_s", f"{time.perf_counter() - t0:.2f}")
         self.get_logger().info(f"ready in {time.perf_counter() - t0:.1f} s")
 

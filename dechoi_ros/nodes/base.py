@@ -102,30 +102,33 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
     """
     multi_threaded = len(factories) > 1 if multi_threaded is None else multi_threaded
     nodes: list[Node] = []
+    # The default context: rclpy's SIGINT / SIGTERM handlers shut it down and wake the executor.
     try:
-        with rclpy.init(args=list(args) if args is not None else None):
-            try:
-                for make in factories:
-                    nodes.append(make())
-            except (DechoiError, ValueError) as err:
-                print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
-                return 2
-            executor = MultiThreadedExecutor(num_threads=max(2, len(nodes) + 1)) if multi_threaded \
-                else SingleThreadedExecutor()
+        rclpy.init(args=list(args) if args is not None else None)
+        try:
+            for make in factories:
+                nodes.append(make())
+        except (DechoiError, ValueError) as err:
+            print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
+            return 2
+        executor = MultiThreadedExecutor(num_threads=max(2, len(nodes) + 1)) if multi_threaded \
+            else SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        try:
+            executor.spin()
+        finally:
             for node in nodes:
-                executor.add_node(node)
-            try:
-                executor.spin()
-            finally:
-                for node in nodes:
-                    close = getattr(node, "close", None)
-                    if close is not None:
-                        close()
-                executor.shutdown(timeout_sec=1.0)
-                for node in nodes:
-                    node.destroy_node()
+                close = getattr(node, "close", None)
+                if close is not None:
+                    close()
+            executor.shutdown(timeout_sec=1.0)
+            for node in nodes:
+                node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    finally:
+        rclpy.try_shutdown()
     return 0
 
 

@@ -27,12 +27,12 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
         super().__init__("trajectory_generator", worker=True, **kwargs)
         t0 = time.perf_counter()
         self.pipeline = shared_pipeline(self.params.checkpoints, self.params.torch_threads)
+        if self.params.warmup:  # before any topic exists: once discovered, the node is ready
+            self._warm_up()
         self.object_path_pub = self.advertise(Path, "object_path")
         self.human_path_pub = self.advertise(Path, "human_path")
         self.setup_inputs()
         self.subscribe(PoseStamped, "object_goal", self._on_goal)
-        if self.params.warmup:
-            self._warm_up()
         self.health.set("load_s", f"{time.perf_counter() - t0:.2f}")
         self.get_logger().info(f"ready in {time.perf_counter() - t0:.1f} s (checkpoints: "
                                f"{self.params.checkpoints or 'shipped'})")

@@ -1,0 +1,119 @@
+"""``dechoi launch``: the whole graph, in one process (multi-threaded executor) or as child processes.
+
+There is no ``ros2 launch`` in a wheel install, so this is the launcher; a
+colcon user on a full ROS install can use ``launch/dechoi.launch.py``, which
+starts the same :data:`GRAPH` with the same parameter file (a test checks).
+
+- ``process`` (the default, measured in docs/results/ros_bench.md): every node in one
+  process on a MultiThreadedExecutor; the generators share one copy of the weights and
+  the text encoder.
+- ``children``: one process per node, as ``ros2 launch`` would run them (isolation: a
+  crash stays in its process), at the cost of a torch runtime and weights per generator.
+
+SIGINT and SIGTERM stop the graph cleanly in both modes (children get SIGINT, then
+SIGTERM after a grace period, then SIGKILL).
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.settings import REPO_DIR
+
+#: node name -> (module, class): the graph in start order.
+GRAPH: dict[str, tuple[str, str]] = {
+    "obstacle_predictor": ("dechoi_ros.nodes.obstacle_predictor", "ObstaclePredictorNode"),
+    "dynaplan": ("dechoi_ros.nodes.dynaplan", "DynaPlanNode"),
+    "trajectory_generator": ("dechoi_ros.nodes.trajectory_generator", "TrajectoryGeneratorNode"),
+    "action_generator": ("dechoi_ros.nodes.action_generator", "ActionGeneratorNode"),
+}
+MODES = ("process", "children")
+
+
+def default_config() -> Path:
+    """config/dechoi.yaml of the checkout, or of the installed share folder."""
+    here = REPO_DIR / "config" / "dechoi.yaml"
+    if here.is_file():
+        return here
+    share = Path(sys.prefix) / "share" / "dechoi_ros" / "config" / "dechoi.yaml"
+    return share
+
+
+def ros_args(config: Path | None, extra: Sequence[str] = ()) -> list[str]:
+    args = ["--ros-args"]
+    if config is not None:
+        args += ["--params-file", str(config)]
+    return args + list(extra)
+
+
+def check_nodes(nodes: Sequence[str]) -> list[str]:
+    unknown = [n for n in nodes if n not in GRAPH]
+    if unknown:
+        raise DechoiError(f"unknown node(s) {', '.join(unknown)}: choose from {', '.join(GRAPH)}")
+    return [n for n in GRAPH if n in nodes]
+
+
+def node_factory(name: str):
+    module, cls = GRAPH[name]
+    return getattr(importlib.import_module(module), cls)
+
+
+def launch(config: Path | None = None, mode: str = "process", nodes: Sequence[str] | None = None,
+           extra_ros_args: Sequence[str] = ()) -> int:
+    """Run the graph until SIGINT / SIGTERM; returns an exit code."""
+    if mode not in MODES:
+        raise DechoiError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if config is not None and not Path(config).is_file():
+        raise DechoiError(f"parameter file not found: {config}")
+    names = check_nodes(list(nodes) if nodes else list(GRAPH))
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    if mode == "process":
+        from dechoi_ros.nodes.base import run_nodes
+
+        return run_nodes([node_factory(n) for n in names], ["dechoi"] + ros_args(config, extra_ros_args),
+                         multi_threaded=True)
+    return _run_children(names, config, extra_ros_args)
+
+
+def _run_children(names: Sequence[str], config: Path | None, extra: Sequence[str], grace_s: float = 10.0) -> int:
+    procs = [subprocess.Popen([sys.executable, "-m", GRAPH[n][0]] + ros_args(config, extra)) for n in names]
+    stopping = {"flag": False}
+
+    def stop(signum, frame) -> None:
+        stopping["flag"] = True
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    code = 0
+    try:
+        while not stopping["flag"]:
+            dead = [(n, p.returncode) for n, p in zip(names, procs) if p.poll() is not None]
+            if dead:
+                name, rc = dead[0]
+                print(f"dechoi launch: {name} exited with code {rc}; stopping the graph", file=sys.stderr)
+                code = rc or 1
+                break
+            time.sleep(0.2)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        for p in procs:
+            try:
+                p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.terminate()
+                try:
+                    p.wait(3.0)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return code

@@ -1,0 +1,224 @@
+"""OnlineDynaPlan: the re-planner of the dynaplan node, driven by time and outside predictions."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.planning.dynaplan import EVENT_KINDS
+from dechoi_ros.planning.grid import SceneGrid
+from dechoi_ros.planning.online import ExternalPredictions, OnlineDynaPlan, PlanUpdate
+
+DT = 0.05  # one 5 cm cell a step: 1 m/s
+NONE = ([], np.zeros((0, 12, 2)), None, np.zeros((0, 2)))
+
+
+def room(h=100, w=200, block=True):
+    """A walled room, optionally with a table-sized block in the middle of the straight line."""
+    occ = np.zeros((h, w), bool)
+    occ[0] = occ[-1] = True
+    occ[:, 0] = occ[:, -1] = True
+    if block:
+        occ[35:65, 90:110] = True
+    return SceneGrid(occ)
+
+
+def cv(positions, velocities, pred_len=12, step=0.4):
+    """Constant-velocity predictions (K, pred_len, 2) of counterparts at ``positions`` (K, 2)."""
+    pos = np.asarray(positions, float).reshape(-1, 2)
+    vel = np.asarray(velocities, float).reshape(-1, 2)
+    k = np.arange(1, pred_len + 1)[None, :, None]
+    return pos[:, None] + vel[:, None] * step * k
+
+
+def is_walk(cells, grid):
+    cells = np.asarray(cells)
+    steps = np.abs(np.diff(cells, axis=0)).max(axis=1) if len(cells) > 1 else np.zeros(0)
+    return bool(np.all(steps <= 1) and not grid.occupied[cells[:, 0], cells[:, 1]].any())
+
+
+def test_start_plans_around_static_obstacles():
+    grid = room()
+    planner = OnlineDynaPlan(grid, (9.0, 2.5), step_seconds=DT)
+    first = planner.start((0.5, 2.5))
+    assert isinstance(first, PlanUpdate) and first.kind == "plan" and first.kind in EVENT_KINDS
+    assert tuple(first.cells[0]) == tuple(grid.world_to_cell((0.5, 2.5)))
+    assert tuple(first.cells[-1]) == planner.goal
+    assert is_walk(first.cells, grid)
+    assert first.wait_steps == 0 and not first.predicted_collision and first.counterpart is None
+    np.testing.assert_allclose(first.points, grid.cell_to_world(first.cells))
+    assert planner.plan is first and planner.executed.tolist() == [list(first.cells[0])]
+    assert "risk-free" in first.reason and first.latency_ms > 0
+    assert isinstance(planner.predictor, ExternalPredictions)
+    with pytest.raises(DechoiError, match="from outside"):
+        planner.predictor.predict([np.zeros((8, 2))])
+
+
+def test_dead_reckoning_appends_one_cell_a_step_and_never_rewrites():
+    grid = room()
+    planner = OnlineDynaPlan(grid, (9.0, 2.5), step_seconds=DT)
+    cells = planner.start((0.5, 2.5), time_s=10.0).cells  # the episode starts at t = 10 s
+    before = planner.executed
+    for k in (3, 3, 7, 20):
+        assert planner.update(10.0 + k * DT + 0.01, *NONE) is None
+        now = planner.executed
+        assert len(now) == k + 1 and planner.step == k
+        np.testing.assert_array_equal(now[: len(before)], before)  # append-only
+        np.testing.assert_array_equal(now, cells[: k + 1])
+        before = now
+    planner.update(10.0 + 5 * DT, *NONE)  # an older stamp: nothing is walked back
+    np.testing.assert_array_equal(planner.executed, before)
+    planner.update(10.0 + 10_000 * DT, *NONE)  # long after: the agent stands at the goal
+    assert planner.reached and len(planner.executed) == len(cells)
+    np.testing.assert_array_equal(planner.executed, cells)
+
+
+def test_a_counterpart_crossing_the_plan_triggers_a_detour_from_the_current_cell():
+    grid = room(block=False)
+    planner = OnlineDynaPlan(grid, (9.5, 2.5), step_seconds=DT)
+    planner.start((0.5, 2.5))
+    # Far away and walking away: the plan stands.
+    assert planner.update(0.5, [7], cv([[9.0, 4.5]], [[1.0, 0.0]]), None, [[9.0, 4.5]]) is None
+    # Head-on along the agent's line, 4 m ahead at 1 m/s: contact within the horizon.
+    assert planner.step == 10
+    here = tuple(planner.executed[-1])
+    up = planner.update(0.5 + 0.01, [3], cv([[5.0, 2.45]], [[-1.0, 0.0]]), None, [[5.0, 2.45]])
+    assert up is not None and up.kind in ("detour", "wait") and up.counterpart == 3
+    assert tuple(up.cells[0]) == here and tuple(up.cells[-1]) == planner.goal
+    assert "counterpart 3 predicted within" in up.reason and "old plan" in up.reason
+    assert up.step == 10 and up.time_s == pytest.approx(0.5) and up.latency_ms > 0
+    assert planner.plan is up and not up.predicted_collision
+    # Step by step over the 4.8 s horizon, the new plan keeps the discs (0.25 m + 0.25 m) apart.
+    j = np.arange(1, 97)
+    track = np.array([5.0, 2.45]) + np.array([-1.0, 0.0]) * (j * DT)[:, None]
+    agent = up.points[np.minimum(j, len(up.points) - 1)]
+    assert np.linalg.norm(agent - track, axis=1).min() >= 0.5
+    # Dead reckoning then follows the new plan.
+    planner.update(0.5 + 4 * DT + 0.01, *NONE)
+    np.testing.assert_array_equal(planner.executed[-5:], up.cells[:5])
+
+
+def test_waits_when_a_counterpart_crosses_the_only_corridor():
+    occ = np.ones((121, 161), bool)
+    occ[54:67, 5:156] = False  # the agent's corridor, west to east
+    occ[5:116, 74:87] = False  # crossed by a north-south corridor
+    grid = SceneGrid(occ)
+    planner = OnlineDynaPlan(grid, grid.cell_to_world((60, 150)), step_seconds=DT)
+    planner.start(grid.cell_to_world((60, 10)))
+    t = 30 * DT
+    planner.update(t, *NONE)
+    here = tuple(planner.executed[-1])
+    # A person walking south down the crossing corridor reaches the crossing just as the agent would.
+    cross = grid.cell_to_world((60, 80))
+    pos = cross + [0.0, 2.2]
+    gauss = np.repeat((0.01 * np.eye(2))[None, None], 12, axis=1)
+    up = planner.update(t, [5], cv([pos], [[0.0, -1.0]]), gauss, [pos])
+    assert up is not None and up.kind == "wait" and up.wait_steps > 0
+    assert np.all(up.cells[: up.wait_steps + 1] == here)
+    assert "wait" in up.reason and up.counterpart == 5
+
+
+def test_measured_pose_near_the_plan_resyncs_and_far_from_it_replans():
+    grid = room()
+    planner = OnlineDynaPlan(grid, (9.0, 2.5), step_seconds=DT)
+    cells = planner.start((0.5, 2.5)).cells
+    # Measured one cell off the plan, on schedule: the plan stands and the agent is put on it.
+    xy = grid.cell_to_world(cells[10] + [1, 0])
+    assert planner.update(10 * DT, *NONE, agent_xy=xy) is None
+    np.testing.assert_array_equal(planner.executed, cells[:11])
+    # Measured lagging behind dead reckoning, on the plan: it walks back along the plan.
+    assert planner.update(14 * DT, *NONE, agent_xy=grid.cell_to_world(cells[8])) is None
+    assert tuple(planner.executed[-1]) == tuple(cells[8]) and is_walk(planner.executed, grid)
+    # Pushed 1 m sideways: re-plan from there.
+    far = grid.cell_to_world(cells[8]) + [0.0, 1.0]
+    up = planner.update(15 * DT, *NONE, agent_xy=far)
+    assert up is not None and up.kind == "detour" and "off the plan" in up.reason
+    assert tuple(up.cells[0]) == tuple(grid.world_to_cell(far)) == tuple(planner.executed[-1])
+    assert is_walk(planner.executed, grid)
+
+
+def test_predictions_before_start_shape_the_first_plan():
+    grid = room(block=False)
+    planner = OnlineDynaPlan(grid, (9.5, 2.5), step_seconds=DT)
+    standing = np.repeat([[[5.0, 2.5]]], 12, axis=1)
+    assert planner.update(0.0, [1], standing, None, [[5.0, 2.5]]) is None
+    first = planner.start((0.5, 2.5))
+    assert first.kind in ("plan", "detour")
+    assert np.linalg.norm(first.points - [5.0, 2.5], axis=1).min() >= 0.5
+
+
+def test_bad_inputs_raise():
+    grid = room()
+    with pytest.raises(DechoiError, match="inside an obstacle"):
+        OnlineDynaPlan(grid, (5.0, 2.5), step_seconds=DT)
+    with pytest.raises(DechoiError, match=r"off the map \(bounds"):
+        OnlineDynaPlan(grid, (50.0, 2.5), step_seconds=DT)
+    with pytest.raises(DechoiError, match="finite"):
+        OnlineDynaPlan(grid, (np.nan, 2.5), step_seconds=DT)
+    with pytest.raises(DechoiError):
+        OnlineDynaPlan(grid, (9.0, 2.5), step_seconds=0.0)
+    occ = grid.occupied.copy()
+    occ[:, 150] = True  # a wall cuts the goal off
+    with pytest.raises(DechoiError, match="no path to the goal: .*unreachable"):
+        OnlineDynaPlan(SceneGrid(occ), (9.0, 2.5), step_seconds=DT).start((0.5, 2.5))
+    planner = OnlineDynaPlan(grid, (9.0, 2.5), step_seconds=DT)
+    # A start inside an obstacle is moved to the nearest free cell within 0.5 m, else refused.
+    near_edge = grid.cell_to_world((50, 91))
+    assert tuple(planner.start(near_edge).cells[0]) == (50, 89)
+    with pytest.raises(DechoiError, match="inside an obstacle"):
+        planner.start((5.0, 2.5))
+    with pytest.raises(DechoiError, match="finite"):
+        planner.start((np.inf, 2.5))
+    planner.start((0.5, 2.5))
+    good = cv([[5.0, 4.0]], [[0.0, 0.0]])
+    with pytest.raises(DechoiError, match="means must be"):
+        planner.update(0.1, [1], good[:, :5], None, [[5.0, 4.0]])
+    with pytest.raises(DechoiError, match="means must be"):
+        planner.update(0.1, [1, 2], good, None, [[5.0, 4.0]])
+    with pytest.raises(DechoiError, match="finite"):
+        planner.update(0.1, [1], np.where(np.arange(12)[None, :, None] == 3, np.nan, good), None, [[5.0, 4.0]])
+    with pytest.raises(DechoiError, match="finite"):
+        planner.update(float("nan"), [1], good, None, [[5.0, 4.0]])
+    with pytest.raises(DechoiError, match="covs"):
+        planner.update(0.1, [1], good, -np.ones((1, 12, 2, 2)), [[5.0, 4.0]])
+    with pytest.raises(DechoiError, match="radii"):
+        planner.update(0.1, [1], good, None, [[5.0, 4.0]], radii=[-1.0])
+    with pytest.raises(DechoiError, match="agent_xy must be finite"):
+        planner.update(0.1, [1], good, None, [[5.0, 4.0]], agent_xy=(np.nan, 0.0))
+    assert planner.executed.tolist() == [list(grid.world_to_cell((0.5, 2.5)))]  # refused updates change nothing
+
+
+FREE_ROOM = room(40, 60, block=False)
+_occ = FREE_ROOM.occupied.copy()
+_occ[10:30, 25:32] = True
+SMALL = SceneGrid(_occ)
+
+
+@settings(max_examples=25)
+@given(st.lists(st.tuples(st.floats(0.0, 0.6), st.booleans(), st.floats(0.2, 2.8), st.floats(0.2, 1.8),
+                          st.integers(0, 3), st.integers(0, 10_000)), min_size=1, max_size=12))
+def test_executed_is_an_eight_connected_walk_on_free_cells(events):
+    planner = OnlineDynaPlan(SMALL, (2.7, 1.0), step_seconds=DT)
+    planner.start((0.2, 1.0))
+    t = 0.0
+    seen = planner.executed
+    for dt, measured, x, y, k, seed in events:
+        t += dt
+        rng = np.random.default_rng(seed)
+        pos = rng.uniform([0.2, 0.2], [2.8, 1.8], size=(k, 2))
+        vel = rng.uniform(-1.2, 1.2, size=(k, 2))
+        agent = (x, y) if measured else None
+        try:
+            up = planner.update(t, list(range(k)), cv(pos, vel).reshape(k, 12, 2), None, pos.reshape(k, 2),
+                                agent_xy=agent)
+        except DechoiError as err:
+            assert measured and "inside an obstacle" in str(err)  # a pose deep inside the block
+            continue
+        now = planner.executed
+        np.testing.assert_array_equal(now[: len(seen)], seen)
+        seen = now
+        assert is_walk(now, SMALL)
+        if up is not None:
+            assert tuple(up.cells[0]) == tuple(now[-1]) and is_walk(up.cells, SMALL)
