@@ -24,7 +24,9 @@ from dechoi_ros.data.layout import FPS, WINDOW
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.nodes.base import DechoiNode, node_main
 from dechoi_ros.nodes.generator_inputs import GENERATOR_PARAMS, MAX_PENDING, GeneratorInputs
+from dechoi_ros.nodes.long_sequence import MotionChain, first_window_request, read_plan
 from dechoi_ros.nodes.models import shared_pipeline, text_features
+from dechoi_ros.nodes.worker import NewestWinsWorker
 from dechoi_ros.nodes.params import ParamSpec
 from msg_adapters.interaction import interaction_to_messages
 from msg_adapters.joints import axis_angles_to_joint_state
@@ -56,7 +58,10 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
         self.subscribe(PoseStamped, "object_goal", self._on_goal)
         self.subscribe(Path, "object_path", lambda m: self._on_path("object", m))
         self.subscribe(Path, "human_path", lambda m: self._on_path("human", m))
-        self._stream: tuple[float, object] | None = None
+        self.chains: OrderedDict[tuple[int, int], MotionChain] = OrderedDict()
+        self.long_worker = NewestWinsWorker("action_generator-long", self._job_failed)
+        self.subscribe(Path, "plan", self._on_plan)
+        self._stream: tuple | None = None
         self._stream_timer = self.create_timer(1.0 / FPS, self._stream_step)
         self.health.set("load_s", f"{time.perf_counter() - t0:.2f}")
         self.get_logger().info(f"ready in {time.perf_counter() - t0:.1f} s")
@@ -87,6 +92,12 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
         if len(pair) < 2:
             return
         del self.paths[key]
+        if key in self.chains:
+            start = int(round(path_times(pair["object"])[0] * FPS))
+            obj, human = path_positions(pair["object"]), path_positions(pair["human"])
+            header = pair["object"].header
+            self.long_worker.submit("paths", lambda: self._fill_window(self.chains[key], start, obj, human, header))
+            return
         goal = self.snapshots.get(key)
         if goal is None:
             raise DechoiError(f"paths stamped {key[0]}.{key[1]:09d} match no object_goal this node received")
@@ -103,6 +114,29 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
         item = generate_actions(goal.request, plan, self.pipeline, text_features=feats)
         self.publish_motion(item, goal.header)
         self.health.served(self.get_clock().now().nanoseconds * 1e-9 - goal.received_s)
+
+    def _on_plan(self, msg: Path) -> None:
+        plan = read_plan(msg)
+        if plan.key not in self.chains:
+            request = first_window_request(plan.piece, self.cond.object, self.cond.instruction, self.grid,
+                                           self.params.as_dict())
+            self.chains[plan.key] = MotionChain(plan.key, request)
+            while len(self.chains) > 4:
+                self.chains.popitem(last=False)
+
+    def _fill_window(self, chain: MotionChain, start: int, object_path, root_path, header) -> None:
+        from dechoi_ros.synthesis.staged import PathPlan, generate_actions
+
+        request = chain.window_request(start, object_path[-1])
+        item = generate_actions(request, PathPlan(object_path, root_path, object_path[-1], {}), self.pipeline,
+                                text_features=text_features(self.pipeline, request.instruction))
+        sequence = chain.add(item, start)
+        self.publish_motion(sequence, header, stream_from=start)
+        self.health.count("windows")
+
+    def close(self) -> None:
+        self.long_worker.shutdown()
+        super().close()
 
     def publish_motion(self, item, header, stream_from: int = 0) -> None:
         msgs = interaction_to_messages(item, header.frame_id, header.stamp)

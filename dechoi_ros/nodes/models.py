@@ -33,5 +33,7 @@ def shared_pipeline(checkpoints: str = "", threads: int = 0):
 
 def text_features(pipeline, text: str):
     """Token features of one instruction (cached by the encoder), under the process-wide text lock."""
-    with TEXT_LOCK:
+    import torch
+
+    with TEXT_LOCK, torch.no_grad():  # as inside DecHOIPipeline.generate: no autograd graph to drag along
         return pipeline.text_encoder.encode([text])

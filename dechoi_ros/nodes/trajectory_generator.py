@@ -12,11 +12,15 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from dechoi_ros.data.layout import FPS
 from dechoi_ros.nodes.base import DechoiNode, node_main
 from dechoi_ros.nodes.generator_inputs import GENERATOR_PARAMS, GeneratorInputs, GoalRequest
+from dechoi_ros.nodes.long_sequence import PlanFollower, first_window_request, read_plan
 from dechoi_ros.nodes.models import shared_pipeline, text_features
+from dechoi_ros.nodes.worker import NewestWinsWorker
 from msg_adapters.path import array_to_path
 
 
@@ -33,6 +37,14 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
         self.human_path_pub = self.advertise(Path, "human_path")
         self.setup_inputs()
         self.subscribe(PoseStamped, "object_goal", self._on_goal)
+        # long sequences: dynaplan's plan in, the action generator's motion back (module long_sequence)
+        self.follower: PlanFollower | None = None
+        self.long_header: Header | None = None
+        self.motion_msgs: dict = {}
+        self.long_worker = NewestWinsWorker("trajectory_generator-long", self._job_failed)
+        self.subscribe(Path, "plan", self._on_plan)
+        self.subscribe(JointTrajectory, "joint_trajectory", lambda m: self._on_motion("joint", m))
+        self.subscribe(MultiDOFJointTrajectory, "body_trajectory", lambda m: self._on_motion("body", m))
         self.health.set("load_s", f"{time.perf_counter() - t0:.2f}")
         self.get_logger().info(f"ready in {time.perf_counter() - t0:.1f} s (checkpoints: "
                                f"{self.params.checkpoints or 'shipped'})")
@@ -55,6 +67,65 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
         plan = generate_paths(goal.request, self.pipeline, text_features=feats)
         self.publish_paths(plan.object_path, plan.root_path, goal.header)
         self.health.served(self.get_clock().now().nanoseconds * 1e-9 - goal.received_s)
+
+    # ---------------------------------------------------------- long sequences
+    def _on_plan(self, msg: Path) -> None:
+        plan = read_plan(msg)
+        if self.follower is None or self.follower.key != plan.key:
+            request = first_window_request(plan.piece, self.cond.object, self.cond.instruction, self.grid,
+                                           self.params.as_dict())
+            self.follower = PlanFollower(plan, request)
+            self.long_header = Header(stamp=msg.header.stamp, frame_id=msg.header.frame_id or self.params.frame_id)
+            self.health.count("long_sequences")
+        else:
+            self.follower.replan(plan.piece)
+            self.health.count("replans")
+        self._next_window()
+
+    def _next_window(self) -> None:
+        follower = self.follower
+        nxt = follower.next_window() if follower is not None else None
+        if nxt is None:
+            return
+        request, info = nxt
+        header = self.long_header
+
+        def job() -> None:
+            from dechoi_ros.synthesis.staged import generate_paths
+
+            plan = generate_paths(request, self.pipeline, text_features=text_features(self.pipeline, request.instruction))
+            self.publish_paths(plan.object_path, plan.root_path, header, start_frame=info["start_frame"])
+            self.health.count("windows")
+
+        self.long_worker.submit("plan", job)
+
+    def _on_motion(self, kind: str, msg) -> None:
+        from msg_adapters.stamps import stamp_key
+
+        follower = self.follower
+        if follower is None or stamp_key(msg.header) != follower.key or follower.waiting is None:
+            return
+        self.motion_msgs[kind] = msg
+        if len(self.motion_msgs) < 2 or len(self.motion_msgs["joint"].points) != len(self.motion_msgs["body"].points):
+            return
+        from dechoi_ros.objects.catalog import resolve_object
+        from dechoi_ros.synthesis import body as body_ops
+        from msg_adapters.interaction import messages_to_interaction
+
+        req = follower.job.request
+        rest_offsets, trans2joint = body_ops.skeleton(req.human.betas)
+        mesh = resolve_object(req.object)
+        seq = messages_to_interaction(self.motion_msgs["joint"], self.motion_msgs["body"], obj_name=req.object,
+                                      obj_vertices=mesh.vertices, obj_faces=mesh.faces, betas=req.human.betas,
+                                      rest_offsets=rest_offsets, trans2joint=trans2joint,
+                                      instruction=req.instruction, fps=FPS)
+        self.motion_msgs = {}
+        follower.motion(seq)
+        self._next_window()
+
+    def close(self) -> None:
+        self.long_worker.shutdown()
+        super().close()
 
     def publish_paths(self, object_path, root_path, header, start_frame: int = 0) -> None:
         """Both paths under ``header``; pose i is stamped header + (start_frame + i) / FPS."""

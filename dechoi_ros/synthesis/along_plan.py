@@ -170,6 +170,25 @@ def _restore_prefix(new: Interaction, old: Interaction, n: int) -> None:
             a[:n] = b[:n]
 
 
+def extend_chain(sequence: Interaction | None, item: Interaction, start_frame: int, overlap: int) -> Interaction:
+    """``sequence`` with the window ``item`` (generated from frame ``start_frame`` of it) blended in.
+
+    Frames after ``start_frame + overlap`` (a future a re-plan dropped) are cut first; frames up to
+    ``start_frame`` are kept bit-identical. A sequence too short for ``start_frame`` is an error.
+    """
+    if sequence is None:
+        if start_frame != 0:
+            raise DechoiError(f"a window from frame {start_frame} needs the sequence before it")
+        return item
+    keep = start_frame + overlap + 1
+    if sequence.num_frames < keep:
+        raise DechoiError(f"window starts at frame {start_frame}, the sequence has only {sequence.num_frames} frames")
+    old = _slice(sequence, keep) if sequence.num_frames > keep else sequence
+    out = concatenate([old, item], overlap)
+    _restore_prefix(out, old, start_frame + 1)
+    return out
+
+
 @dataclass
 class SequenceAlongPlan:
     """One long sequence built window by window along the current plan (see the module docstring)."""
@@ -246,15 +265,15 @@ class SequenceAlongPlan:
         """Blend a generated window (made from :meth:`next_request`'s request, ``info`` beside it) in."""
         info = dict(info)
         start = info["start_frame"]
-        if self.sequence is None:
-            self.sequence = item
-        else:
-            if start != self.next_start_frame:
-                raise DechoiError(f"window starts at frame {start}, the sequence expects {self.next_start_frame}")
-            old = self.sequence
-            self.sequence = concatenate([old, item], self.timing.overlap)
-            _restore_prefix(self.sequence, old, start + 1)
-        self.windows.append(info)
+        if self.sequence is not None and start != self.next_start_frame:
+            raise DechoiError(f"window starts at frame {start}, the sequence expects {self.next_start_frame}")
+        self.adopt(extend_chain(self.sequence, item, start, self.timing.overlap), info)
+
+    def adopt(self, sequence: Interaction, info: dict) -> None:
+        """Take ``sequence`` (the motion so far, already including the window of ``info``) as the sequence:
+        what the ROS trajectory generator does with the action generator's published motion."""
+        self.sequence = sequence
+        self.windows.append(dict(info))
         self.finished = bool(info["final"])
 
     def replan(self, piece: PlanPiece) -> None:
