@@ -1,0 +1,145 @@
+"""Staged synthesis and the graph's long-sequence protocol, without ROS transport.
+
+The two generator nodes share a long sequence only through messages: the TG's
+window paths (nav_msgs/Path) and the AG's whole motion so far
+(JointTrajectory + MultiDOFJointTrajectory). These tests run both sides
+(:class:`PlanFollower`, :class:`MotionChain`) with tiny random generators and
+pass every message through the real adapters, so what a node would receive
+is exactly what is tested.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dechoi_ros.data.layout import FPS, WINDOW
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.nodes.long_sequence import MotionChain, PlanFollower, first_window_request, plan_timing, read_plan
+from dechoi_ros.synthesis.along_plan import PlanPiece
+from dechoi_ros.synthesis.request import SynthesisRequest
+from msg_adapters.interaction import interaction_to_messages, messages_to_interaction
+from msg_adapters.path import array_to_path, path_positions, path_times
+from synthesis_tiny import write_tiny_checkpoints
+
+STEP_S = 0.128
+
+
+@pytest.fixture(scope="module")
+def pipe(tmp_path_factory):
+    from dechoi_ros.models.pipeline import DecHOIPipeline
+
+    return DecHOIPipeline.from_pretrained(write_tiny_checkpoints(tmp_path_factory.mktemp("tiny")))
+
+
+def plan_msg(points: np.ndarray, step: int, key_s: float = 100.0):
+    """A plan Path as the dynaplan node publishes it: header = goal stamp, pose i at start + (step + i) dt."""
+    msg = array_to_path(points, "map", key_s + step * STEP_S, dt=STEP_S)
+    msg.header.stamp = array_to_path(points[:1], "map", key_s).header.stamp
+    return msg
+
+
+def line(n: int, start=(0.0, 0.0), direction=(1.0, 0.0)) -> np.ndarray:
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    return np.asarray(start) + 0.05 * np.arange(n)[:, None] * d
+
+
+def test_staged_paths_are_synthesize_paths_and_actions_follow_them(pipe):
+    from dechoi_ros.synthesis.api import synthesize
+    from dechoi_ros.synthesis.staged import generate_actions, generate_paths
+
+    req = SynthesisRequest("Lift the box.", "smallbox", [1.6, 0.4], steps=2, sampler="ddim", guidance=False)
+    paths = generate_paths(req, pipe)
+    whole = synthesize(req, pipe)
+    np.testing.assert_allclose(paths.object_path, whole.tg_object_path, atol=1e-6)
+    np.testing.assert_allclose(paths.root_path, whole.tg_root_path, atol=1e-6)
+    item = generate_actions(req, paths, pipe)
+    again = generate_actions(req, paths, pipe)
+    np.testing.assert_array_equal(item.joints, again.joints)  # deterministic for a seed
+    np.testing.assert_allclose(item.object_centroids()[-1], paths.goal_centroid, atol=1e-3)  # ends on the goal
+    np.testing.assert_allclose(item.tg_object_path, paths.object_path, atol=1e-4)  # followed the given paths
+    with pytest.raises(DechoiError, match="frames"):
+        generate_actions(req, type(paths)(paths.object_path[:50], paths.root_path[:50], paths.goal_centroid, {}), pipe)
+
+
+def test_read_plan_recovers_plan_time_and_step():
+    msg = plan_msg(line(40), step=17)
+    plan = read_plan(msg)
+    assert plan.piece.time == 17 and abs(plan.step_s - STEP_S) < 1e-6
+    np.testing.assert_allclose(plan.piece.points, line(40), atol=1e-9)
+    assert plan_timing(STEP_S).steps_per_window == round((WINDOW - 1) / (FPS * STEP_S))
+
+
+def _round_trip(pipe, follower: PlanFollower, chain: MotionChain, header_s: float = 100.0):
+    """One window: the TG side plans it, its paths and the AG's motion go through the message adapters."""
+    from dechoi_ros.synthesis import body as body_ops
+    from dechoi_ros.synthesis.staged import PathPlan, generate_actions, generate_paths
+
+    nxt = follower.next_window()
+    if nxt is None:
+        return None
+    request, info = nxt
+    paths = generate_paths(request, pipe)
+    start = info["start_frame"]
+    obj_msg = array_to_path(paths.object_path, "map", header_s + start / FPS, dt=1 / FPS)
+    hum_msg = array_to_path(paths.root_path, "map", header_s + start / FPS, dt=1 / FPS)
+    for m in (obj_msg, hum_msg):  # header = the sequence key, as the node publishes them
+        m.header.stamp = array_to_path(paths.root_path[:1], "map", header_s).header.stamp
+    got_start = int(round(path_times(obj_msg)[0] * FPS))
+    assert got_start == start  # pose stamps carry the window's start frame
+    ag_request = chain.window_request(got_start, path_positions(obj_msg)[-1])
+    item = generate_actions(ag_request, PathPlan(path_positions(obj_msg), path_positions(hum_msg),
+                                                 path_positions(obj_msg)[-1], {}), pipe)
+    motion = chain.add(item, got_start)
+    msgs = interaction_to_messages(motion, "map", header_s)
+    req = follower.job.request
+    rest, t2j = body_ops.skeleton(req.human.betas)
+    back = messages_to_interaction(msgs.joint_trajectory, msgs.body_trajectory, obj_name=req.object,
+                                   obj_vertices=motion.obj_vertices, obj_faces=motion.obj_faces,
+                                   betas=req.human.betas, rest_offsets=rest, trans2joint=t2j, fps=FPS)
+    follower.motion(back)
+    return start, motion
+
+
+def test_windows_chain_through_messages_and_a_replan_keeps_the_executed_frames(pipe):
+    plan = read_plan(plan_msg(line(70), step=0))
+    options = {"sampler": "ddim", "steps": 1, "seed": 3}
+    tg_request = first_window_request(plan.piece, "smallbox", None, None, options)
+    ag_request = first_window_request(plan.piece, "smallbox", None, None, options)
+    assert tg_request.to_dict() == ag_request.to_dict()  # both nodes build the same first request
+    follower = PlanFollower(plan, tg_request)
+    chain = MotionChain(plan.key, ag_request)
+
+    start0, first = _round_trip(pipe, follower, chain)
+    assert start0 == 0 and first.num_frames == WINDOW
+    # a re-plan while the second window is in flight is applied when its motion is back
+    nxt = follower.next_window()
+    assert follower.next_window() is None  # one window in flight at a time
+    request, info = nxt
+    replan_time = 40
+    follower.replan(PlanPiece(replan_time, line(30, start=plan.piece.position(replan_time), direction=(0, 1))))
+    assert follower.pending_replan is not None
+    # finish the window in flight
+    from dechoi_ros.synthesis.staged import PathPlan, generate_actions, generate_paths
+
+    paths = generate_paths(request, pipe)
+    item = generate_actions(chain.window_request(info["start_frame"], paths.object_path[-1]), paths, pipe)
+    motion = chain.add(item, info["start_frame"])
+    follower.motion(motion)
+    assert follower.pending_replan is None
+    frozen = follower.job.replans[-1][1]
+    assert frozen == plan_timing(STEP_S).frame_of(replan_time)
+
+    start2, third = _round_trip(pipe, follower, chain)
+    assert start2 == frozen  # only the future is regenerated
+    np.testing.assert_array_equal(third.joints[: frozen + 1], motion.joints[: frozen + 1])
+    np.testing.assert_array_equal(third.obj_trans[: frozen + 1], motion.obj_trans[: frozen + 1])
+    # the regenerated window heads along the new plan (+y) instead of the old one (+x)
+    end = third.object_centroids()[-1]
+    assert end[1] - motion.object_centroids()[frozen, 1] > 0.3
+
+
+def test_motion_chain_refuses_a_window_it_cannot_start():
+    req = SynthesisRequest("Lift the box.", "smallbox", [1.0, 0.0])
+    chain = MotionChain((1, 0), req)
+    with pytest.raises(DechoiError, match="motion so far"):
+        chain.window_request(100, np.zeros(3))
