@@ -55,6 +55,8 @@ class DynaPlanNode(DechoiNode):
         ParamSpec("agent_radius_m", 0.25, "the agent's contact disc (m)", low=0.05, high=2.0),
         ParamSpec("counterpart_radius_m", 0.25, "each counterpart's contact disc (m)", low=0.05, high=2.0),
         ParamSpec("rate_hz", 5.0, "progress checks per second when no prediction arrives", low=0.5, high=100.0),
+        ParamSpec("clock_progress", True, "advance the agent on the node's clock between predictions; false: "
+                  "only at prediction stamps (deterministic replays of a recorded scenario)"),
         ParamSpec("risk_map_period_s", 1.0, "least time between two risk_map messages (s)", low=0.0, high=60.0),
         ParamSpec("frame_id", "map", "frame of outputs when the goal names none"),
     )
@@ -108,10 +110,12 @@ class DynaPlanNode(DechoiNode):
         cfg = DynaPlanConfig(agent_radius_m=p.agent_radius_m)
         online = OnlineDynaPlan(self.grid, position[:2], cfg, step_seconds=step_seconds_for(self.grid.resolution,
                                 p.pace_m_s), default_radius_m=p.counterpart_radius_m)
+        goal_t = time_to_seconds(msg.header.stamp)
+        start_t = goal_t if goal_t > 0 else self._now()  # a replayed goal starts at its own stamp
         if self.predictions is not None:
             ids, means, covs, current = self.predictions
-            online.update(self._now(), ids, means, covs, current)
-        update = online.start(self.agent_xy, self._now())
+            online.update(start_t, ids, means, covs, current)
+        update = online.start(self.agent_xy, start_t)
         self.online, self.agent_fresh, self._reached_sent = online, False, False
         self.header = Header(stamp=msg.header.stamp, frame_id=msg.header.frame_id or p.frame_id)
         self._publish(update)
@@ -120,24 +124,28 @@ class DynaPlanNode(DechoiNode):
     def _on_predictions(self, msg: MultiDOFJointTrajectory) -> None:
         t_in = time.perf_counter()
         ids, means, covs = multidof_to_predictions(msg)
+        stamp = time_to_seconds(msg.header.stamp)
+        observed = stamp - 0.4 if stamp > 0.4 else self._now()  # header = the first predicted step
         if len(ids) and means.shape[1] != 12:
             raise MessageError(f"predicted_obstacles has {means.shape[1]} points, the planner takes 12")
         current = 2 * means[:, 0] - means[:, 1] if means.shape[1] > 1 else means[:, 0] if len(ids) else \
             np.zeros((0, 2))
         self.predictions = (list(ids), means, covs, current)
-        self._advance(t_in)
+        self._advance(t_in, observed)
 
     # ------------------------------------------------------------------ work
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _tick(self) -> None:
+        if not self.params.clock_progress:
+            return
         try:
-            self._advance(time.perf_counter())
+            self._advance(time.perf_counter(), self._now())
         except DechoiError as err:
             self.health.reject("progress", str(err))
 
-    def _advance(self, t_in: float) -> None:
+    def _advance(self, t_in: float, time_s: float) -> None:
         if self.online is None:
             return
         if self.online.reached:
@@ -149,7 +157,8 @@ class DynaPlanNode(DechoiNode):
             ([], np.zeros((0, 12, 2)), None, np.zeros((0, 2)))
         agent = self.agent_xy if self.agent_fresh else None
         self.agent_fresh = False
-        update = self.online.update(self._now(), ids, means, covs, current, agent_xy=agent)
+        time_s = max(time_s, self.online._t0)
+        update = self.online.update(time_s, ids, means, covs, current, agent_xy=agent)
         if update is not None:
             self._publish(update, t_in)
         elif len(ids):
