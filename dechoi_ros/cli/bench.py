@@ -6,18 +6,20 @@ committed under docs/results/ come from the same code a user runs:
 * ``generators``: time one 120-frame interaction (both generators, batch 1) per
   sampler and step count, with quality side by side (``dechoi_ros.models.speed``);
 * ``planning``: DynaPlan vs static A* on seeded scenarios (``dechoi plan bench``);
-* ``predictor``: one Social-STGCNN prediction for N counterparts (``dechoi predictor bench``).
+* ``predictor``: one Social-STGCNN prediction for N counterparts (``dechoi predictor bench``);
+* ``ros``: the live ROS 2 graph through its topics, both launch modes: goal -> joint_trajectory,
+  start-up, re-plan and predictor latency, memory (``dechoi_ros.nodes.bench``; docs/results/ros_bench.md).
 """
 from __future__ import annotations
 
 import argparse
 
-TARGETS = ("generators", "planning", "predictor")
+TARGETS = ("generators", "planning", "predictor", "ros")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "bench", help="speed benchmarks: generators, planning, predictor",
+        "bench", help="speed benchmarks: generators, planning, predictor, ros",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("target", choices=TARGETS, help="what to measure")
     parser.add_argument("options", nargs=argparse.REMAINDER,
@@ -31,6 +33,10 @@ def _run(args: argparse.Namespace) -> int:
         from dechoi_ros.models.speed import main as speed_main
 
         return int(speed_main(options) or 0)
+    if args.target == "ros":
+        from dechoi_ros.nodes.bench import main as ros_main
+
+        return int(ros_main(options) or 0)
     from dechoi_ros.cli import build_parser
 
     verb = "plan" if args.target == "planning" else "predictor"

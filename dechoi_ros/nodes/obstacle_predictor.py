@@ -7,8 +7,9 @@ one unseen for ``max_missing_s`` is dropped), so the order of the poses does not
 resampled to the predictor's 0.4 s step. Out: predicted_obstacles (trajectory_msgs/MultiDOFJointTrajectory,
 one "joint" ``person_<id>`` per counterpart, 12 points 0.4 s apart; the Gaussian spread of every point in
 its ``accelerations`` entry as (var_x, var_y, cov_xy), see :mod:`msg_adapters.multidof`), stamped with the
-PoseArray it answers. Social-STGCNN on the shipped weights is the default (``split`` picks the
-leave-one-out model); ``predictor: cv`` is the constant-velocity baseline (no spread).
+time of its first predicted step (the PoseArray's stamp + 0.4 s). Social-STGCNN on the shipped weights is
+the default (``split`` picks the leave-one-out model); ``predictor: cv`` is the constant-velocity baseline
+(no spread).
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from dechoi_ros.nodes.base import DechoiNode, node_main
 from dechoi_ros.nodes.params import ParamSpec
 from msg_adapters.multidof import predictions_to_multidof
 from msg_adapters.poses import pose_array_to_array
-from msg_adapters.stamps import time_to_seconds
+from msg_adapters.stamps import seconds_to_time, time_to_seconds
 
 PREDICTORS = ("social-stgcnn", "cv")
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
@@ -70,7 +71,7 @@ class ObstaclePredictorNode(DechoiNode):
             t = self.get_clock().now().nanoseconds * 1e-9
         self.tracker.update(t, poses[:, :2])  # raises on out-of-order stamps
         ids, histories = self.tracker.histories(t)
-        header = (msg.header.stamp, msg.header.frame_id or self.params.frame_id)
+        header = (seconds_to_time(t), msg.header.frame_id or self.params.frame_id)
         self.health.count("requests")
         self.submit("obstacle_poses", lambda: self._predict(ids, histories, header, time.perf_counter()))
 
@@ -84,7 +85,8 @@ class ObstaclePredictorNode(DechoiNode):
             from dechoi_ros.planning.prediction import prediction_means
 
             means, covs = np.stack([prediction_means(p) for p in self.predictor.predict(list(histories))]), None
-        self.pub.publish(predictions_to_multidof(means, covs, list(ids), 0.4, frame, stamp))
+        # the contract (msg_adapters.multidof): the header is the time of the first predicted step
+        self.pub.publish(predictions_to_multidof(means, covs, list(ids), 0.4, frame, time_to_seconds(stamp) + 0.4))
         self.health.served(time.perf_counter() - t0)
         self.health.set("counterparts", len(ids))
 

@@ -40,54 +40,12 @@ from dechoi_ros.synthesis.chain import concatenate
 from dechoi_ros.synthesis.interaction import Interaction
 from dechoi_ros.synthesis.priors import MAX_GOAL_DISTANCE
 from dechoi_ros.synthesis.request import HumanState, ObjectPose, SynthesisRequest, continue_request
+from dechoi_ros.synthesis.timing import (DEFAULT_OVERLAP, DEFAULT_PACE, _REACH_SLACK, PlanTiming,  # noqa: F401
+                                         timing_for)
 
 #: Object centroid height while carried (training carries hold the hands at 0.85-1.05 m).
 CARRY_HEIGHT = 0.9
-DEFAULT_OVERLAP = 5
-DEFAULT_PACE = 0.5  # m/s while carrying: training carries walk at 0.6-0.85 m/s between lifting and putting down
 DEFAULT_INSTRUCTION = "Pick up the {o}, carry it to another place, and put it down."
-#: Sub-goals stay this far inside MAX_GOAL_DISTANCE (the generated object may lag its previous goal).
-_REACH_SLACK = 0.05
-
-
-@dataclass(frozen=True)
-class PlanTiming:
-    """Plan steps per window and the frame <-> plan-time map."""
-
-    steps_per_window: int
-    overlap: int = DEFAULT_OVERLAP
-    window: int = WINDOW
-
-    def __post_init__(self) -> None:
-        if self.steps_per_window < 1:
-            raise DechoiError(f"steps_per_window must be >= 1, got {self.steps_per_window}")
-        if not 0 <= self.overlap < self.window - 1:
-            raise DechoiError(f"overlap must be in 0..{self.window - 2}, got {self.overlap}")
-
-    @property
-    def frames_per_step(self) -> float:
-        return (self.window - 1) / self.steps_per_window
-
-    def frame_of(self, t: float) -> int:
-        return int(round(t * self.frames_per_step))
-
-    def time_of(self, frame: int) -> float:
-        return frame / self.frames_per_step
-
-
-def timing_for(resolution: float, pace_m_s: float = DEFAULT_PACE, overlap: int = DEFAULT_OVERLAP,
-               max_goal_distance: float = MAX_GOAL_DISTANCE, step_m_s: float = 1.0) -> PlanTiming:
-    """S = plan steps per window for walking ``pace_m_s`` on a grid of ``resolution`` m cells.
-
-    A window lasts (T - 1) / FPS seconds; at ``pace_m_s`` it covers pace * duration metres,
-    i.e. that many cells of straight steps; S is capped so S diagonal steps (sqrt 2 cells each)
-    stay within ``max_goal_distance - slack``. ``step_m_s`` is the planner's own speed (reporting).
-    """
-    if not pace_m_s > 0 or not resolution > 0:
-        raise DechoiError(f"pace ({pace_m_s}) and resolution ({resolution}) must be positive")
-    metres = pace_m_s * (WINDOW - 1) / FPS
-    cap = (max_goal_distance - _REACH_SLACK) / (resolution * math.sqrt(2))
-    return PlanTiming(max(1, int(min(metres / resolution, cap))), overlap)
 
 
 @dataclass

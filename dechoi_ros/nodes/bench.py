@@ -1,0 +1,1180 @@
+"""``dechoi bench ros``: speed and memory of the live graph, measured through its topics.
+
+The benchmark starts the graph itself (``dechoi launch --mode process|children`` as a child
+process group, on its own ROS_DOMAIN_ID with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and talks
+to it from a client node in this process, exactly as a user's node would:
+
+1. goal -> first joint_trajectory: ``--requests`` seeded goals 0.5-2.0 m from the object
+   centroid (largebox at (1.2, 0, 0), the person at the origin facing it), the shipped
+   defaults of config/dechoi.yaml, one request at a time (the next goal only after the
+   answer); median and p95 against the 1.0 s target. The library alone
+   (:func:`~dechoi_ros.synthesis.staged.generate_paths` + ``generate_actions`` in this
+   process, on the same requests, before any graph runs) is the reference.
+2. the first request after start: process start -> every node discovered, -> the graph
+   ready (the generators warm up before they advertise, so "every topic matched" means
+   warmed up), and the latency of the first request.
+3. re-plan: a procedural scene's map, an agent_pose and a goal to dynaplan; then a
+   predicted_obstacles message of a counterpart that crosses the current plan about 1-2 s
+   ahead of the agent; publish -> the updated ``plan`` (and the node's own ``latency_ms``
+   of the replan_events JSON); the goal is re-sent (after an empty prediction) between
+   repetitions. Target: median <= 50 ms.
+4. obstacle_predictor: PoseArrays of 5 / 20 / 50 walking counterparts on obstacle_poses at
+   10 Hz; publish -> predicted_obstacles carrying that stamp. Social-STGCNN (the default)
+   in the live graph; the constant-velocity predictor in a standalone obstacle_predictor
+   process (``-p predictor:=cv``: the parameter is read-only), started after the graphs.
+5. memory: VmRSS (and PSS, which counts pages shared between processes once) of the
+   launcher and all its descendants, after warm-up, after the requests and at the end.
+6. both launch modes, one after the other, each on a fresh graph.
+
+Writes ``ros_bench.md`` and ``ros_bench.json`` into ``--out`` (docs/results by default);
+progress on stderr. The graph is stopped (SIGINT, then SIGKILL of its process group after a
+grace period) at the end, on Ctrl-C, on SIGTERM and on error.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+import numpy as np
+
+from dechoi_ros.errors import DechoiError
+from dechoi_ros.settings import REPO_DIR
+
+INSTRUCTION = "Lift the box, move the box, and put down the box."
+OBJECT = "largebox"
+OBJECT_POSITION = (1.2, 0.0, 0.0)
+GOAL_RANGE_M = (0.5, 2.0)
+FRAME = "map"
+TARGET_REQUEST_S = 1.0
+TARGET_REPLAN_MS = 50.0
+COUNTERPARTS = (5, 20, 50)
+PREDICTOR_RATE_HZ = 10.0
+PREDICTOR_WARMUP_MSGS = 5  # the first PoseArrays of each size are not counted (tracks and torch warm up)
+PRED_STEP_S = 0.4
+PRED_LEN = 12
+CROSSING_SPEED = 0.8  # m/s of the counterpart that crosses the plan
+MODES = ("process", "children")
+#: nodes and the topics each must have matched before the graph counts as ready
+GRAPH_NODES = ("obstacle_predictor", "dynaplan", "trajectory_generator", "action_generator")
+
+_LAUNCH = "import sys; from dechoi_ros.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def log(text: str) -> None:
+    from tqdm import tqdm
+
+    tqdm.write(f"[bench ros] {text}", file=sys.stderr)
+
+
+def summary(values: Sequence[float]) -> dict[str, float | int | None]:
+    """n, median, p95, min, max of ``values`` (None where there are none)."""
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
+    if v.size == 0:
+        return {"n": 0, "median": None, "p95": None, "min": None, "max": None}
+    return {"n": int(v.size), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
+            "min": float(v.min()), "max": float(v.max())}
+
+
+# ---------------------------------------------------------------- processes and memory
+def _children_of() -> dict[int, list[int]]:
+    tree: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue
+        ppid = int(stat[stat.rindex(")") + 2:].split()[1])
+        tree.setdefault(ppid, []).append(int(entry))
+    return tree
+
+
+def process_tree(pid: int) -> list[int]:
+    """``pid`` and all its live descendants (from /proc)."""
+    tree, out, todo = _children_of(), [], [pid]
+    while todo:
+        p = todo.pop()
+        if Path(f"/proc/{p}").exists():
+            out.append(p)
+        todo.extend(tree.get(p, []))
+    return out
+
+
+def _status_kb(pid: int, keys: Sequence[str], name: str = "status") -> dict[str, int]:
+    values: dict[str, int] = {}
+    try:
+        for line in Path(f"/proc/{pid}/{name}").read_text().splitlines():
+            key, _, rest = line.partition(":")
+            if key in keys:
+                values[key] = int(rest.split()[0])
+    except (OSError, ValueError, IndexError):
+        pass
+    return values
+
+
+def memory_of(pid: int) -> dict[str, Any]:
+    """RSS, peak RSS and PSS (MiB) of ``pid`` and its descendants, summed and per process."""
+    procs = []
+    for p in process_tree(pid):
+        status = _status_kb(p, ("VmRSS", "VmHWM"))
+        pss = _status_kb(p, ("Pss",), "smaps_rollup")
+        try:
+            cmd = Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+        except OSError:
+            cmd = ""
+        if "VmRSS" not in status:
+            continue
+        procs.append({"pid": p, "cmd": _short_cmd(cmd), "rss_mib": status["VmRSS"] / 1024,
+                      "hwm_mib": status.get("VmHWM", 0) / 1024,
+                      "pss_mib": pss["Pss"] / 1024 if "Pss" in pss else None})
+    pss = [q["pss_mib"] for q in procs]
+    return {"processes": procs, "count": len(procs), "rss_mib": sum(q["rss_mib"] for q in procs),
+            "hwm_mib": sum(q["hwm_mib"] for q in procs),
+            "pss_mib": sum(pss) if pss and all(x is not None for x in pss) else None}
+
+
+def _short_cmd(cmd: str) -> str:
+    if "-m dechoi_ros.nodes." in cmd:
+        return cmd.split("-m ", 1)[1].split()[0]
+    if "dechoi_ros.cli" in cmd and "launch" in cmd:
+        return "dechoi launch " + " ".join(w for w in cmd.split() if w in MODES)
+    return cmd[:80]
+
+
+class GraphProcess:
+    """A child process group (the launcher and what it starts), stopped with SIGINT then SIGKILL."""
+
+    def __init__(self, name: str, argv: Sequence[str], env: dict[str, str], log_dir: Path) -> None:
+        self.name = name
+        self.log_path = log_dir / f"{name}.log"
+        self._log = open(self.log_path, "wb")
+        self.t_start = time.perf_counter()
+        self.proc = subprocess.Popen(list(argv), env=env, cwd=str(REPO_DIR), stdout=self._log,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+        self.pid = self.proc.pid
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def check(self) -> None:
+        if not self.alive():
+            raise DechoiError(f"{self.name} exited with code {self.proc.returncode}; its log ({self.log_path}):\n"
+                              f"{self.log_tail()}")
+
+    def log_tail(self, lines: int = 15) -> str:
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+    def memory(self) -> dict[str, Any]:
+        return memory_of(self.pid)
+
+    def stop(self, grace_s: float = 20.0) -> int | None:
+        """SIGINT to the launcher (it stops its children), then SIGKILL to what is left of the group."""
+        with _no_sigint():
+            try:
+                if self.alive():
+                    self.proc.send_signal(signal.SIGINT)
+                    try:
+                        self.proc.wait(grace_s)
+                    except subprocess.TimeoutExpired:
+                        log(f"{self.name} did not stop within {grace_s:.0f} s of SIGINT: killing its process group")
+                self._kill_group()
+                if self.alive():
+                    self.proc.kill()
+                self.proc.wait(5.0)
+            finally:
+                self._log.close()
+        return self.proc.returncode
+
+    def _group_alive(self) -> bool:
+        try:
+            os.killpg(self.pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+    def _kill_group(self) -> None:
+        """SIGKILL to every process left in the group (a hung launcher, orphaned children)."""
+        if not self.alive():
+            self.proc.wait()  # reap the launcher so it does not count as a member
+        if self._group_alive():
+            try:
+                os.killpg(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                return
+            deadline = time.monotonic() + 5.0
+            while self._group_alive() and time.monotonic() < deadline:
+                if not self.alive():
+                    self.proc.wait()
+                time.sleep(0.05)
+
+
+@contextmanager
+def _no_sigint() -> Iterator[None]:
+    """Ignore a second Ctrl-C while the graph is being stopped (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def graph_env(domain_id: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
+               HF_HUB_OFFLINE="1", TRANSFORMERS_OFFLINE="1")
+    env.pop("ROS_STATIC_PEERS", None)
+    return env
+
+
+def launch_argv(mode: str, config: Path | None) -> list[str]:
+    argv = [sys.executable, "-c", _LAUNCH, "launch", "--mode", mode]
+    return argv + (["--config", str(config)] if config is not None else [])
+
+
+def predictor_argv(config: Path | None, predictor: str) -> list[str]:
+    argv = [sys.executable, "-m", "dechoi_ros.nodes.obstacle_predictor", "--ros-args"]
+    if config is not None:
+        argv += ["--params-file", str(config)]
+    return argv + ["-p", f"predictor:={predictor}"]
+
+
+# ---------------------------------------------------------------- requests and scenes
+@dataclass
+class Goal:
+    centroid_xy: np.ndarray  # where the object's centroid should end (world xy)
+    origin: np.ndarray  # the mesh origin's goal position (object_goal), z = 0: on the floor
+    distance_m: float
+
+
+def request_goals(n: int, seed: int) -> list[Goal]:
+    """``n`` seeded goals 0.5-2.0 m (uniform) from the object centroid, any direction."""
+    from dechoi_ros.objects.catalog import resolve_object
+
+    offset = np.asarray(resolve_object(OBJECT).vertices, float).mean(axis=0)
+    centroid = np.asarray(OBJECT_POSITION, float)[:2] + offset[:2]
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        r, a = rng.uniform(*GOAL_RANGE_M), rng.uniform(-math.pi, math.pi)
+        xy = centroid + r * np.array([math.cos(a), math.sin(a)])
+        out.append(Goal(xy, np.array([xy[0] - offset[0], xy[1] - offset[1], 0.0]), float(r)))
+    return out
+
+
+def library_requests(goals: Sequence[Goal]):
+    """The SynthesisRequests the generator nodes build from these goals under the shipped defaults."""
+    from dechoi_ros.nodes.conditions import Pose, Snapshot, build_request
+    from dechoi_ros.nodes.generator_inputs import GENERATOR_PARAMS
+    from dechoi_ros.objects.catalog import resolve_object
+
+    offset = np.asarray(resolve_object(OBJECT).vertices, float).mean(axis=0)
+    options = {s.name: s.default for s in GENERATOR_PARAMS}
+    snap = Snapshot(INSTRUCTION, OBJECT, Pose(np.asarray(OBJECT_POSITION, float), np.eye(3), FRAME), None, None)
+    return [build_request(snap, g.origin, np.eye(3), FRAME, offset, options) for g in goals]
+
+
+@dataclass
+class Scene:
+    grid: Any  # the SceneGrid the map message carries
+    start: np.ndarray
+    goal: np.ndarray
+    seed: int
+    size_xy: tuple[float, float]
+    furniture: int
+
+
+def replan_scene(seed: int, margin_m: float = 0.3, min_distance_m: float = 3.0) -> Scene:
+    """A seeded procedural room, its grid, and an agent start and goal >= ``min_distance_m`` apart on free cells."""
+    from dechoi_ros.planning.grid import inflate, largest_free_component, project_scene
+    from dechoi_ros.planning.scene import procedural_scene
+
+    scene = procedural_scene(seed)
+    grid = project_scene(scene.scene)
+    free = largest_free_component(inflate(grid, margin_m + 0.1))  # a little more than the node inflates
+    cells = np.argwhere(free)
+    if len(cells) < 2:
+        raise DechoiError(f"scene seed {seed} has no free space")
+    rng = np.random.default_rng(seed)
+    for _ in range(2000):
+        a, b = cells[rng.integers(len(cells), size=2)]
+        pa, pb = grid.cell_to_world(a), grid.cell_to_world(b)
+        if np.linalg.norm(pa - pb) >= min_distance_m:
+            return Scene(grid, pa, pb, seed, tuple(scene.size_xy), len(scene.furniture))
+    raise DechoiError(f"scene seed {seed} has no two free cells {min_distance_m} m apart")
+
+
+def crossing_predictions(plan_xy: np.ndarray, plan_t: np.ndarray, now_s: float, rng) -> tuple[np.ndarray, float]:
+    """Means (1, 12, 2) of a counterpart that walks across the plan where the agent is 1.2-2.4 s from now."""
+    ahead = rng.uniform(1.2, 2.4)
+    i = int(np.clip(np.argmin(np.abs(plan_t - (now_s + ahead))), 1, len(plan_xy) - 2))
+    j0, j1 = max(0, i - 3), min(len(plan_xy) - 1, i + 3)
+    d = plan_xy[j1] - plan_xy[j0]
+    if np.linalg.norm(d) < 1e-9:
+        d = np.array([1.0, 0.0])
+    d = d / np.linalg.norm(d)
+    n = np.array([-d[1], d[0]]) * (1 if rng.random() < 0.5 else -1)
+    dt = max(0.4, float(plan_t[i] - now_s))
+    current = plan_xy[i] - n * CROSSING_SPEED * dt
+    steps = PRED_STEP_S * np.arange(1, PRED_LEN + 1)
+    means = current[None] + n[None] * CROSSING_SPEED * steps[:, None]
+    return means[None], dt
+
+
+# ---------------------------------------------------------------- the client node
+def raw_header(raw: bytes) -> tuple[tuple[int, int], int] | None:
+    """``((sec, nanosec), n)`` of a serialized message that starts with a std_msgs/Header followed by a
+    sequence (n: its length, e.g. joint_names), read from the CDR bytes without deserializing the rest;
+    None for any encapsulation but plain little-endian CDR (the caller then deserializes).
+
+    Decoding a 50-counterpart predicted_obstacles message in Python costs this client tens of
+    milliseconds on a busy machine, which would delay the arrival time of the next one.
+    """
+    import struct
+
+    if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
+        return None
+    sec, nanosec, length = struct.unpack_from("<iII", raw, 4)
+    at = 12 + length
+    at += -at % 4
+    if 4 + at + 4 > len(raw):
+        return (sec, nanosec), 0
+    (count,) = struct.unpack_from("<I", raw, 4 + at)
+    return (sec, nanosec), int(count)
+
+
+@dataclass
+class Inbox:
+    """Arrival times (perf_counter) of the messages the benchmark waits for."""
+
+    cv: threading.Condition = field(default_factory=threading.Condition)
+    joint: dict = field(default_factory=dict)  # stamp key -> t
+    object_path: dict = field(default_factory=dict)
+    plans: list = field(default_factory=list)  # (t, key, Path)
+    events: list = field(default_factory=list)  # (t, dict)
+    predictions: list = field(default_factory=list)  # (t, key, K)
+    record_predictions: bool = False
+
+
+class BenchClient:
+    """A node on the graph's domain with every publisher and subscription the benchmark uses."""
+
+    def __init__(self, context, namespace: str = "/dechoi") -> None:
+        from geometry_msgs.msg import PoseArray, PoseStamped
+        from nav_msgs.msg import OccupancyGrid, Path as PathMsg
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from std_msgs.msg import String
+        from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+        from dechoi_ros.nodes import qos
+
+        self.ns = namespace.rstrip("/")
+        self.node = Node("dechoi_bench_client", context=context)
+        self.inbox = Inbox()
+        topic = self.topic
+        pubs = {"instruction": (String, qos.REQUEST), "object_name": (String, qos.REQUEST),
+                "object_pose": (PoseStamped, qos.REQUEST), "object_goal": (PoseStamped, qos.REQUEST),
+                "goal": (PoseStamped, qos.REQUEST), "agent_pose": (PoseStamped, qos.SENSOR),
+                "map": (OccupancyGrid, qos.LATCHED), "predicted_obstacles": (MultiDOFJointTrajectory, qos.RESULT),
+                "obstacle_poses": (PoseArray, qos.SENSOR)}
+        self.pubs = {name: self.node.create_publisher(t, topic(name), p) for name, (t, p) in pubs.items()}
+        self._types = {"joint_trajectory": JointTrajectory, "object_path": PathMsg, "plan": PathMsg,
+                       "replan_events": String, "predicted_obstacles": MultiDOFJointTrajectory}
+        for name, profile in (("joint_trajectory", qos.RESULT), ("object_path", qos.RESULT), ("plan", qos.LATCHED),
+                              ("replan_events", qos.RESULT), ("predicted_obstacles", qos.RESULT)):
+            self.node.create_subscription(self._types[name], topic(name), self._callback(name), profile, raw=True)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self._spin = threading.Thread(target=self._spin_forever, name="bench-client", daemon=True)
+        self._spin.start()
+
+    def _spin_forever(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # the context is shut down at the end
+            pass
+
+    def topic(self, name: str) -> str:
+        return f"{self.ns}/{name}"
+
+    def _callback(self, name: str) -> Callable[[bytes], None]:
+        from rclpy.serialization import deserialize_message
+
+        from msg_adapters.stamps import stamp_key
+
+        msg_type = self._types[name]
+        box = self.inbox
+
+        def on_message(raw: bytes) -> None:
+            t = time.perf_counter()  # arrival, before this client spends time decoding
+            if name == "predicted_obstacles" and not box.record_predictions:
+                return
+            head = raw_header(raw) if name in ("joint_trajectory", "object_path", "predicted_obstacles") else None
+            msg = None
+            if head is None:
+                msg = deserialize_message(raw, msg_type)
+                if name == "predicted_obstacles":
+                    head = stamp_key(msg.header), len(msg.joint_names)
+                elif name in ("joint_trajectory", "object_path"):
+                    head = stamp_key(msg.header), 0
+            with box.cv:
+                if name == "joint_trajectory":
+                    box.joint.setdefault(head[0], t)
+                elif name == "object_path":
+                    box.object_path.setdefault(head[0], t)
+                elif name == "plan":
+                    box.plans.append((t, stamp_key(msg.header), msg))
+                elif name == "replan_events":
+                    try:
+                        box.events.append((t, json.loads(msg.data)))
+                    except ValueError:
+                        pass
+                else:
+                    box.predictions.append((t, head[0], head[1]))
+                box.cv.notify_all()
+
+        return on_message
+
+    def wait(self, predicate: Callable[[], Any], timeout_s: float):
+        with self.inbox.cv:
+            return self.inbox.cv.wait_for(predicate, timeout_s)
+
+    def now(self):
+        return self.node.get_clock().now()
+
+    def stamped(self, msg):
+        msg.header.frame_id = FRAME
+        msg.header.stamp = self.now().to_msg()
+        return msg
+
+    def pose(self, xyz) -> Any:
+        from geometry_msgs.msg import PoseStamped
+
+        from msg_adapters.poses import position_rotation_to_pose
+
+        msg = self.stamped(PoseStamped())
+        msg.pose = position_rotation_to_pose(np.asarray(list(xyz) + [0.0] * (3 - len(xyz)), float), np.eye(3))
+        return msg
+
+    # ------------------------------------------------------------- discovery
+    def graph_state(self, nodes: Sequence[str]) -> tuple[bool, bool]:
+        """(every node visible, every topic of those nodes matched)."""
+        names = {(n, ns) for n, ns in self.node.get_node_names_and_namespaces()}
+        seen = all((n, self.ns) in names for n in nodes)
+        need_subs = {}
+        if "trajectory_generator" in nodes or "action_generator" in nodes:
+            k = ("trajectory_generator" in nodes) + ("action_generator" in nodes)
+            need_subs.update(instruction=k, object_name=k, object_pose=k, object_goal=k)
+        if "dynaplan" in nodes:
+            need_subs.update(goal=1, agent_pose=1, predicted_obstacles=1)
+        if "obstacle_predictor" in nodes:
+            need_subs.update(obstacle_poses=1)
+        pubs_needed = {"trajectory_generator": "object_path", "action_generator": "joint_trajectory",
+                       "dynaplan": "plan", "obstacle_predictor": "predicted_obstacles"}
+        ready = seen and all(self.pubs[t].get_subscription_count() >= k for t, k in need_subs.items()) and \
+            all(self.node.count_publishers(self.topic(pubs_needed[n])) >= 1 for n in nodes)
+        return seen, ready
+
+    def wait_for_graph(self, graph: GraphProcess, nodes: Sequence[str], timeout_s: float) -> tuple[float, float]:
+        """Seconds from the process start until every node is visible and until every topic is matched."""
+        seen_t = None
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            graph.check()
+            seen, ready = self.graph_state(nodes)
+            now = time.perf_counter()
+            if seen and seen_t is None:
+                seen_t = now - graph.t_start
+            if ready:
+                return seen_t if seen_t is not None else now - graph.t_start, now - graph.t_start
+            time.sleep(0.05)
+        raise DechoiError(f"{graph.name} was not ready within {timeout_s:.0f} s; its log ({graph.log_path}):\n"
+                          f"{graph.log_tail()}")
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+@contextmanager
+def client_on(domain_id: int) -> Iterator[BenchClient]:
+    """A BenchClient in its own rclpy context on ``domain_id`` (no rclpy signal handlers: Ctrl-C stays ours)."""
+    import rclpy
+    import rclpy.context
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    client = None
+    try:
+        client = BenchClient(context)
+        yield client
+    finally:
+        if client is not None:
+            client.close()
+        rclpy.try_shutdown(context=context)
+
+
+# ---------------------------------------------------------------- measurements
+def send_conditions(client: BenchClient) -> None:
+    from std_msgs.msg import String
+
+    client.pubs["object_name"].publish(String(data=OBJECT))
+    client.pubs["instruction"].publish(String(data=INSTRUCTION))
+    client.pubs["object_pose"].publish(client.pose(OBJECT_POSITION))
+    time.sleep(0.3)  # conditions before the first goal (reliable; separate topics, so no order guarantee)
+
+
+def one_request(client: BenchClient, goal: Goal, graph: GraphProcess, timeout_s: float) -> dict[str, float | None]:
+    """Publish one object_goal; seconds to the first joint_trajectory and to the object_path with its stamp."""
+    from msg_adapters.stamps import stamp_key
+
+    msg = client.pose(goal.origin)
+    key = stamp_key(msg.header)
+    t0 = time.perf_counter()
+    client.pubs["object_goal"].publish(msg)
+    deadline = time.monotonic() + timeout_s
+    ok = False
+    while not ok and time.monotonic() < deadline:
+        ok = client.wait(lambda: key in client.inbox.joint, min(1.0, max(0.01, deadline - time.monotonic())))
+        graph.check()
+    box = client.inbox
+    with box.cv:
+        joint, path = box.joint.get(key), box.object_path.get(key)
+    return {"joint_trajectory_s": None if joint is None else joint - t0,
+            "object_path_s": None if path is None else path - t0, "goal_distance_m": goal.distance_m}
+
+
+def run_requests(client: BenchClient, goals: Sequence[Goal], graph: GraphProcess, timeout_s: float,
+                 label: str) -> list[dict]:
+    from tqdm import tqdm
+
+    out = []
+    bar = tqdm(goals, desc=f"{label}: requests", file=sys.stderr, unit="req", leave=False)
+    for goal in bar:
+        r = one_request(client, goal, graph, timeout_s)
+        out.append(r)
+        if r["joint_trajectory_s"] is not None:
+            bar.set_postfix_str(f"last {r['joint_trajectory_s']:.2f} s")
+        else:
+            log(f"{label}: no answer within {timeout_s:.0f} s (goal {goal.origin[:2].round(2).tolist()})")
+    bar.close()
+    return out
+
+
+def request_stats(rows: Sequence[dict]) -> dict[str, Any]:
+    lat = [r["joint_trajectory_s"] for r in rows]
+    stats = summary(lat)
+    return {"latencies_s": lat, "object_path_s": [r["object_path_s"] for r in rows],
+            "goal_distance_m": [r["goal_distance_m"] for r in rows],
+            "joint_trajectory": stats, "object_path": summary([r["object_path_s"] for r in rows]),
+            "failures": sum(x is None for x in lat), "target_median_s": TARGET_REQUEST_S,
+            "met": stats["median"] is not None and stats["median"] <= TARGET_REQUEST_S
+            and not any(x is None for x in lat)}
+
+
+def library_reference(goals: Sequence[Goal]) -> dict[str, Any]:
+    """generate_paths + generate_actions in this process on the requests the nodes build from ``goals``."""
+    import torch
+    from tqdm import tqdm
+
+    from dechoi_ros.nodes.models import shared_pipeline, text_features
+    from dechoi_ros.synthesis.staged import generate_actions, generate_paths
+
+    t0 = time.perf_counter()
+    pipeline = shared_pipeline()
+    requests = library_requests(goals)
+    warm = requests[0]
+    generate_actions(warm, generate_paths(warm, pipeline), pipeline)
+    load_s = time.perf_counter() - t0
+    total, paths_s, meta = [], [], {}
+    for req in tqdm(requests, desc="library: requests", file=sys.stderr, unit="req", leave=False):
+        t0 = time.perf_counter()
+        feats = text_features(pipeline, req.instruction)
+        plan = generate_paths(req, pipeline, text_features=feats)
+        t1 = time.perf_counter()
+        generate_actions(req, plan, pipeline, text_features=feats)
+        total.append(time.perf_counter() - t0)
+        paths_s.append(t1 - t0)
+        meta = plan.metadata
+    return {"latencies_s": total, "paths_s": paths_s, "total": summary(total), "paths": summary(paths_s),
+            "load_and_warmup_s": load_s, "torch_threads": torch.get_num_threads(),
+            "sampler": meta.get("sampler"), "steps": meta.get("steps"), "guidance": meta.get("guidance") is not None}
+
+
+def measure_replan(client: BenchClient, graph: GraphProcess, reps: int, seed: int, label: str) -> dict[str, Any]:
+    """Crossing predictions -> the updated plan, ``reps`` times (one goal each)."""
+    from tqdm import tqdm
+
+    from msg_adapters.multidof import predictions_to_multidof
+    from msg_adapters.occupancy_grid import scene_grid_to_occupancy_grid
+    from msg_adapters.stamps import stamp_key, time_to_ns
+
+    scene = replan_scene(seed)
+    client.pubs["map"].publish(scene_grid_to_occupancy_grid(scene.grid, FRAME, client.now().to_msg()))
+    rng = np.random.default_rng(seed)
+    empty = lambda: predictions_to_multidof(np.zeros((0, PRED_LEN, 2)), None, [], PRED_STEP_S, FRAME,  # noqa: E731
+                                            client.now().to_msg())
+    box = client.inbox
+    rows, misses = [], 0
+    time.sleep(0.3)
+    bar = tqdm(range(reps), desc=f"{label}: re-plans", file=sys.stderr, unit="ev", leave=False)
+    for i in bar:
+        graph.check()
+        # reset: no counterparts, the agent at the start, a fresh goal (a new episode)
+        client.pubs["predicted_obstacles"].publish(empty())
+        for _ in range(3):
+            client.pubs["agent_pose"].publish(client.pose(scene.start))
+            time.sleep(0.05)
+        time.sleep(0.15)
+        plan = None
+        for attempt in range(3):
+            goal = client.pose(scene.goal)
+            key = stamp_key(goal.header)
+            client.pubs["goal"].publish(goal)
+            ok = client.wait(lambda: any(k == key for _, k, _ in box.plans), 5.0)
+            if ok:
+                with box.cv:
+                    plan = next(m for _, k, m in box.plans if k == key)
+                break
+            client.pubs["agent_pose"].publish(client.pose(scene.start))
+            time.sleep(0.3)
+        if plan is None:
+            raise DechoiError(f"dynaplan sent no plan for a goal within 5 s (3 tries); log ({graph.log_path}):\n"
+                              f"{graph.log_tail()}")
+        xy = np.array([[p.pose.position.x, p.pose.position.y] for p in plan.poses])
+        t_pose = np.array([time_to_ns(p.header.stamp) * 1e-9 for p in plan.poses])
+        now = client.now()
+        means, ahead = crossing_predictions(xy, t_pose, now.nanoseconds * 1e-9, rng)
+        covs = np.zeros((1, PRED_LEN, 2, 2))
+        covs[..., 0, 0] = covs[..., 1, 1] = 0.01 * (1 + np.arange(PRED_LEN))
+        msg = predictions_to_multidof(means, covs, [1000 + i], PRED_STEP_S, FRAME, now.to_msg())
+        with box.cv:
+            n_plans, n_events = len(box.plans), len(box.events)
+        t0 = time.perf_counter()
+        client.pubs["predicted_obstacles"].publish(msg)
+
+        def answered():
+            plan_t = next((t for t, k, _ in box.plans[n_plans:] if k == key and t >= t0), None)
+            ev = next((e for t, e in box.events[n_events:] if tuple(e.get("goal_stamp", ())) == key
+                       and e.get("kind") not in ("plan", "reached") and t >= t0), None)
+            return (plan_t, ev) if plan_t is not None and ev is not None else None
+
+        got = client.wait(answered, 3.0)
+        if not got:
+            misses += 1
+            rows.append({"plan_ms": None, "node_latency_ms": None, "kind": None, "crossing_ahead_s": ahead})
+            continue
+        plan_t, ev = got
+        rows.append({"plan_ms": (plan_t - t0) * 1e3, "node_latency_ms": ev.get("latency_ms"), "kind": ev.get("kind"),
+                     "crossing_ahead_s": ahead, "counterpart": ev.get("counterpart")})
+        bar.set_postfix_str(f"{ev.get('kind')} {rows[-1]['plan_ms']:.1f} ms")
+        time.sleep(0.1)
+    bar.close()
+    client.pubs["predicted_obstacles"].publish(empty())
+    lat = [r["plan_ms"] for r in rows]
+    stats = summary(lat)
+    kinds: dict[str, int] = {}
+    for r in rows:
+        if r["kind"]:
+            kinds[r["kind"]] = kinds.get(r["kind"], 0) + 1
+    overhead = [r["plan_ms"] - r["node_latency_ms"] for r in rows
+                if r["plan_ms"] is not None and r["node_latency_ms"] is not None]
+    return {"events": rows, "plan_ms": stats, "node_latency_ms": summary([r["node_latency_ms"] for r in rows]),
+            "first_plan_ms": rows[0]["plan_ms"] if rows else None, "topic_overhead_ms": summary(overhead),
+            "kinds": kinds, "misses": misses, "target_median_ms": TARGET_REPLAN_MS,
+            "met": stats["median"] is not None and stats["median"] <= TARGET_REPLAN_MS,
+            "scene": {"seed": scene.seed, "size_m": [round(float(s), 2) for s in scene.size_xy],
+                      "furniture": scene.furniture, "grid": list(scene.grid.shape),
+                      "resolution_m": scene.grid.resolution, "start": scene.start.round(3).tolist(),
+                      "goal": scene.goal.round(3).tolist()}}
+
+
+def counterparts(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start positions (n, 2) 2 m apart on a grid, and walking velocities (n, 2) of 0.5-1.3 m/s."""
+    rng = np.random.default_rng(seed + n)
+    side = int(math.ceil(math.sqrt(n)))
+    grid = np.array([(2.0 * (k % side), 2.0 * (k // side)) for k in range(n)], float)
+    angle, speed = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.5, 1.3, n)
+    return grid, np.stack([speed * np.cos(angle), speed * np.sin(angle)], axis=1)
+
+
+def measure_predictor(client: BenchClient, graph: GraphProcess, sizes: Sequence[int], seconds: float, seed: int,
+                      label: str) -> dict[str, Any]:
+    """PoseArrays at 10 Hz -> predicted_obstacles with the same stamp (or that stamp + 0.4 s), per size."""
+    from tqdm import tqdm
+
+    from msg_adapters.poses import array_to_pose_array
+    from msg_adapters.stamps import stamp_key
+
+    box = client.inbox
+    out: dict[str, Any] = {}
+    offset_ns = int(PRED_STEP_S * 1e9)
+    for n in sizes:
+        graph.check()
+        start, vel = counterparts(n, seed)
+        count = max(PREDICTOR_WARMUP_MSGS + 2, int(round(seconds * PREDICTOR_RATE_HZ)))
+        sent: dict[tuple[int, int], tuple[int, float]] = {}
+        with box.cv:
+            box.predictions.clear()
+            box.record_predictions = True
+        t_next = time.perf_counter()
+        for k in tqdm(range(count), desc=f"{label}: {n} counterparts", file=sys.stderr, unit="msg", leave=False):
+            msg = array_to_pose_array(start + vel * (k / PREDICTOR_RATE_HZ), FRAME, client.now().to_msg())
+            sent[stamp_key(msg.header)] = (k, time.perf_counter())
+            client.pubs["obstacle_poses"].publish(msg)
+            t_next += 1.0 / PREDICTOR_RATE_HZ
+            time.sleep(max(0.0, t_next - time.perf_counter()))
+        client.wait(lambda: False, 1.5)  # the tail
+        with box.cv:
+            box.record_predictions = False
+            arrivals = list(box.predictions)
+        lat, ks, offsets, matched = [], [], set(), 0
+        for t, key, k_joints in arrivals:
+            hit = sent.get(key)
+            off = 0.0
+            if hit is None:  # stamped with the time of the first predicted step (the adapter's contract)
+                ns = key[0] * 1_000_000_000 + key[1] - offset_ns
+                hit, off = sent.get(divmod(ns, 1_000_000_000)), PRED_STEP_S
+            if hit is None:
+                continue
+            matched += 1
+            offsets.add(off)
+            if hit[0] >= PREDICTOR_WARMUP_MSGS:
+                lat.append((t - hit[1]) * 1e3)
+                ks.append(k_joints)
+        counted = count - PREDICTOR_WARMUP_MSGS
+        out[str(n)] = {"counterparts": n, "sent": count, "counted": counted, "answered": len(lat),
+                       "matched_all": matched, "latencies_ms": lat, "latency_ms": summary(lat),
+                       "counterparts_in_answers": sorted(set(ks)), "stamp_offsets_s": sorted(offsets)}
+        s = out[str(n)]["latency_ms"]
+        log(f"{label}: {n} counterparts: {len(lat)}/{counted} answered, median "
+            f"{_fmt(s['median'], 1)} ms, p95 {_fmt(s['p95'], 1)} ms")
+        time.sleep(1.6)  # tracks expire (max_missing_s 1.2) before the next size
+    return out
+
+
+# ---------------------------------------------------------------- one mode, one run
+def run_mode(mode: str, args, goals: Sequence[Goal], domain_id: int, log_dir: Path) -> dict[str, Any]:
+    log(f"{mode}: starting the graph (dechoi launch --mode {mode}, ROS_DOMAIN_ID={domain_id})")
+    graph = GraphProcess(f"launch_{mode}", launch_argv(mode, args.config), graph_env(domain_id), log_dir)
+    result: dict[str, Any] = {"mode": mode}
+    try:
+        with client_on(domain_id) as client:
+            discovered_s, ready_s = client.wait_for_graph(graph, GRAPH_NODES, args.ready_timeout)
+            result["memory"] = {"after_warmup": graph.memory()}
+            log(f"{mode}: nodes discovered after {discovered_s:.1f} s, graph ready after {ready_s:.1f} s, "
+                f"RSS {result['memory']['after_warmup']['rss_mib']:.0f} MiB")
+            send_conditions(client)
+            first = one_request(client, goals[0], graph, args.timeout)
+            first_s = first["joint_trajectory_s"]
+            answer_from_start = None if first_s is None else time.perf_counter() - graph.t_start
+            result["startup"] = {"discovered_s": discovered_s, "ready_s": ready_s, "first_request_s": first_s,
+                                 "first_object_path_s": first["object_path_s"],
+                                 "first_answer_from_start_s": answer_from_start}
+            log(f"{mode}: first request {_fmt(first_s, 3)} s")
+            rows = run_requests(client, goals[1:], graph, args.timeout, mode)
+            result["requests"] = request_stats(rows)
+            s = result["requests"]["joint_trajectory"]
+            log(f"{mode}: goal -> joint_trajectory median {_fmt(s['median'], 3)} s, p95 {_fmt(s['p95'], 3)} s "
+                f"({result['requests']['failures']} without answer)")
+            time.sleep(4.5)  # the last motion's joint_states stream ends (4 s) before memory is read
+            result["memory"]["after_requests"] = graph.memory()
+            if not args.skip_predictor:
+                result["predictor"] = {"social-stgcnn": measure_predictor(
+                    client, graph, args.counterparts, args.predictor_seconds, args.seed, f"{mode}: social-stgcnn")}
+            if not args.skip_replan:
+                result["replan"] = measure_replan(client, graph, args.replans, args.seed, mode)
+                r = result["replan"]
+                log(f"{mode}: re-plan median {_fmt(r['plan_ms']['median'], 1)} ms, p95 "
+                    f"{_fmt(r['plan_ms']['p95'], 1)} ms (node {_fmt(r['node_latency_ms']['median'], 1)} ms), "
+                    f"{r['misses']} misses")
+            result["memory"]["end"] = graph.memory()
+    finally:
+        code = graph.stop()
+        result["graph_exit_code"] = code
+        log(f"{mode}: graph stopped (exit code {code})")
+    return result
+
+
+def run_replan_alone(args, domain_id: int, log_dir: Path) -> dict[str, Any]:
+    """The re-plan measurement on a dynaplan node alone: the decision without generators sharing the CPU
+    (in the whole graph a goal also starts a long sequence in the generators)."""
+    log(f"dynaplan alone: starting a standalone dynaplan node (ROS_DOMAIN_ID={domain_id})")
+    argv = [sys.executable, "-m", "dechoi_ros.nodes.dynaplan", "--ros-args"]
+    if args.config is not None:
+        argv += ["--params-file", str(args.config)]
+    graph = GraphProcess("dynaplan_alone", argv, graph_env(domain_id), log_dir)
+    try:
+        with client_on(domain_id) as client:
+            client.wait_for_graph(graph, ("dynaplan",), args.ready_timeout)
+            return measure_replan(client, graph, args.replans, args.seed, "dynaplan alone")
+    finally:
+        graph.stop()
+
+
+def run_cv_predictor(args, domain_id: int, log_dir: Path) -> dict[str, Any]:
+    log(f"cv: starting a standalone obstacle_predictor (predictor:=cv, ROS_DOMAIN_ID={domain_id})")
+    graph = GraphProcess("obstacle_predictor_cv", predictor_argv(args.config, "cv"), graph_env(domain_id), log_dir)
+    try:
+        with client_on(domain_id) as client:
+            _, ready_s = client.wait_for_graph(graph, ("obstacle_predictor",), args.ready_timeout)
+            result = measure_predictor(client, graph, args.counterparts, args.predictor_seconds, args.seed, "cv")
+            return {"ready_s": ready_s, "sizes": result, "memory": graph.memory()}
+    finally:
+        graph.stop()
+
+
+def machine_info() -> dict[str, Any]:
+    cpu = ""
+    try:
+        cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                    if line.startswith("model name")), "")
+    except OSError:
+        pass
+    commit = ""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO_DIR, capture_output=True,
+                                text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_DIR,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        commit += "+dirty" if dirty else ""
+    except (OSError, subprocess.SubprocessError):
+        pass
+    mem: dict[str, float] = {}
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal:"):
+                mem["total_mib"] = int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    try:
+        import torch
+
+        threads = torch.get_num_threads() if "OMP_NUM_THREADS" not in os.environ else None
+    except ImportError:
+        threads = None
+    return {"nproc": os.cpu_count(), "affinity": len(os.sched_getaffinity(0)), "cpu": cpu,
+            "torch_default_threads": threads, "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+            "machine": platform.machine(), "python": platform.python_version(), "loadavg_start": os.getloadavg(),
+            "memory_total_mib": mem.get("total_mib"), "commit": commit,
+            "rmw": os.environ.get("RMW_IMPLEMENTATION", "") or "default (rmw_fastrtps_cpp)"}
+
+
+# ---------------------------------------------------------------- report
+def _fmt(x, digits: int = 2, unit: str = "") -> str:
+    return "-" if x is None else f"{x:.{digits}f}{unit}"
+
+
+def _rel(path: Path | None) -> str:
+    if path is None:
+        return "-"
+    try:
+        return str(Path(path).resolve().relative_to(REPO_DIR))
+    except ValueError:
+        return str(path)
+
+
+def _target_cell(median, target, unit: str, digits: int, met: bool | None, failures: int = 0) -> str:
+    if median is None:
+        return "no data"
+    verdict = "met" if median <= target else f"gap {median - target:.{digits}f} {unit}"
+    extra = f", {failures} without answer" if failures else ""
+    return f"{median:.{digits}f} {unit}: {verdict}{extra}"
+
+
+def write_report(report: dict[str, Any], out: Path) -> tuple[Path, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    json_path, md_path = out / "ros_bench.json", out / "ros_bench.md"
+    json_path.write_text(json.dumps(report, indent=1) + "\n")
+    md_path.write_text(render_markdown(report, json_path.name) + "\n")
+    return md_path, json_path
+
+
+def render_markdown(r: dict[str, Any], json_name: str) -> str:
+    m = r["machine"]
+    modes = list(r["modes"])
+    lib = r.get("library")
+    load = ", ".join(f"{x:.2f}" for x in m["loadavg_start"])
+    lines = [
+        "# ROS 2 graph: speed and memory through the live topics",
+        "",
+        f"Command: `{r['command']}`",
+        f"Date: {r['date']}. Commit: {m['commit'] or '-'}. Machine: {m['machine']}, `nproc` {m['nproc']} "
+        f"({m['cpu'] or 'cpu unknown'}), {_fmt(m['memory_total_mib'] and m['memory_total_mib'] / 1024, 0)} GiB RAM, "
+        f"load average at start {load}; torch threads per process: "
+        + (f"torch's default ({m['torch_default_threads']} here)" if m.get("omp_num_threads") is None else
+           f"OMP_NUM_THREADS={m['omp_num_threads']} (inherited by the graph)")
+        + f"; rmw {m['rmw']}; ROS_DOMAIN_ID {r['domain_id']} with "
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.",
+        f"Requests: N = {r['requests']} per mode after the first one; seeded goals (seed {r['seed']}) "
+        f"{GOAL_RANGE_M[0]}-{GOAL_RANGE_M[1]} m from the object centroid in any direction, {OBJECT} at "
+        f"({', '.join(f'{v:g}' for v in OBJECT_POSITION)}), the person at the origin facing it, instruction "
+        f"\"{INSTRUCTION}\"; parameters {r['config']} (the shipped defaults"
+        + (f": sampler {lib['sampler']}-{lib['steps']}, guidance {'on' if lib['guidance'] else 'off'}" if lib and
+           lib.get("sampler") else "") + "); one request at a time (the next goal after the answer).",
+        f"Raw numbers: {json_name} beside this page.",
+        "",
+        "## Targets",
+        "",
+        "| target | " + " | ".join(modes) + " |",
+        "|---|" + "---|" * len(modes),
+    ]
+    row = ["goal -> first joint_trajectory, median <= 1.0 s"]
+    for mode in modes:
+        q = r["modes"][mode].get("requests")
+        row.append("-" if q is None else _target_cell(q["joint_trajectory"]["median"], TARGET_REQUEST_S, "s", 2,
+                                                      q["met"], q["failures"]))
+    lines.append("| " + " | ".join(row) + " |")
+    row = ["re-plan event -> updated plan, median <= 50 ms"]
+    for mode in modes:
+        p = r["modes"][mode].get("replan")
+        row.append("skipped" if p is None else _target_cell(p["plan_ms"]["median"], TARGET_REPLAN_MS, "ms", 1,
+                                                            p["met"], p["misses"]))
+    lines.append("| " + " | ".join(row) + " |")
+    alone = r.get("replan_alone")
+    if alone:
+        lines.append("| re-plan, dynaplan node alone (no generators on the CPU), median <= 50 ms | "
+                     + " | ".join([_target_cell(alone["plan_ms"]["median"], TARGET_REPLAN_MS, "ms", 1, alone["met"],
+                                                alone["misses"])] * len(modes)) + " |")
+
+    def mrow(label: str, get: Callable[[dict], Any], digits: int = 2) -> str:
+        cells = []
+        for mode in modes:
+            try:
+                cells.append(_fmt(get(r["modes"][mode]), digits))
+            except (KeyError, TypeError):
+                cells.append("-")
+        return f"| {label} | " + " | ".join(cells) + " |"
+
+    lines += [
+        "",
+        "## Launch modes side by side",
+        "",
+        "| measure | " + " | ".join(modes) + " |",
+        "|---|" + "---|" * len(modes),
+        mrow("start -> every node discovered (s)", lambda d: d["startup"]["discovered_s"], 1),
+        mrow("start -> graph ready: warmed up, every topic matched (s)", lambda d: d["startup"]["ready_s"], 1),
+        mrow("first request: goal -> joint_trajectory (s)", lambda d: d["startup"]["first_request_s"], 3),
+        mrow("start -> first answer (s)", lambda d: d["startup"]["first_answer_from_start_s"], 1),
+        mrow(f"goal -> joint_trajectory, median of {r['requests']} (s)",
+             lambda d: d["requests"]["joint_trajectory"]["median"], 3),
+        mrow("goal -> joint_trajectory, p95 (s)", lambda d: d["requests"]["joint_trajectory"]["p95"], 3),
+        mrow("goal -> object_path (TG stage), median (s)", lambda d: d["requests"]["object_path"]["median"], 3),
+        mrow("goal -> object_path, p95 (s)", lambda d: d["requests"]["object_path"]["p95"], 3),
+        mrow("requests without answer", lambda d: d["requests"]["failures"], 0),
+        mrow("processes", lambda d: d["memory"]["after_warmup"]["count"], 0),
+        mrow("RSS after warm-up, sum (MiB)", lambda d: d["memory"]["after_warmup"]["rss_mib"], 0),
+        mrow("PSS after warm-up, sum (MiB)", lambda d: d["memory"]["after_warmup"]["pss_mib"], 0),
+        mrow("RSS after the requests (MiB)", lambda d: d["memory"]["after_requests"]["rss_mib"], 0),
+        mrow("PSS after the requests (MiB)", lambda d: d["memory"]["after_requests"]["pss_mib"], 0),
+        mrow("RSS at the end, after predictor and re-plan runs (MiB)", lambda d: d["memory"]["end"]["rss_mib"], 0),
+        mrow("peak RSS (VmHWM), sum at the end (MiB)", lambda d: d["memory"]["end"]["hwm_mib"], 0),
+    ]
+    if lib:
+        lines += [
+            "",
+            f"Library alone, same {lib['total']['n']} requests in the benchmark's process before any graph ran "
+            f"(text features + `generate_paths` + `generate_actions`, as the two nodes call them): median "
+            f"{_fmt(lib['total']['median'], 3)} s, p95 {_fmt(lib['total']['p95'], 3)} s; `generate_paths` alone "
+            f"median {_fmt(lib['paths']['median'], 3)} s.",
+        ]
+        for mode in modes:
+            q = r["modes"][mode].get("requests")
+            if q and q["joint_trajectory"]["median"] is not None and lib["total"]["median"]:
+                over = q["joint_trajectory"]["median"] - lib["total"]["median"]
+                lines.append(f"- {mode}: graph median minus library median {over * 1e3:+.0f} ms (what the topics, "
+                             f"the two nodes and the stage hand-over add; noise where it is negative).")
+    lines += ["", "## Re-plan: predicted_obstacles crossing the plan -> updated plan", ""]
+    rp = {f"{mode} graph": r["modes"][mode].get("replan") for mode in modes if r["modes"][mode].get("replan")}
+    if r.get("replan_alone"):
+        rp["dynaplan alone"] = r["replan_alone"]
+    if rp:
+        sc = next(iter(rp.values()))["scene"]
+        lines += [
+            f"Scene: procedural room seed {sc['seed']} ({sc['size_m'][0]} x {sc['size_m'][1]} m, {sc['furniture']} "
+            f"furniture pieces), grid {sc['grid'][0]} x {sc['grid'][1]} at {sc['resolution_m']} m on `map`; agent "
+            f"at ({sc['start'][0]:.2f}, {sc['start'][1]:.2f}) on `agent_pose`, goal "
+            f"({sc['goal'][0]:.2f}, {sc['goal'][1]:.2f}) on `goal`. Each event: one counterpart predicted to walk "
+            f"across the current plan at {CROSSING_SPEED} m/s where the agent will be 1.2-2.4 s later; measured "
+            "from publishing predicted_obstacles to receiving `plan` (the node's own `latency_ms` of "
+            "replan_events is its message-in to plan-out time). The goal is re-sent after an empty prediction "
+            "before each event.",
+            "",
+            "| mode | events | plan median (ms) | p95 (ms) | first event (ms) | node latency_ms median | p95 | "
+            "topics' share, median (ms) | decisions | no re-plan |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for mode, p in rp.items():
+            kinds = ", ".join(f"{k} {v}" for k, v in sorted(p["kinds"].items())) or "-"
+            lines.append(f"| {mode} | {p['plan_ms']['n']} | {_fmt(p['plan_ms']['median'], 1)} | "
+                         f"{_fmt(p['plan_ms']['p95'], 1)} | {_fmt(p['first_plan_ms'], 1)} | "
+                         f"{_fmt(p['node_latency_ms']['median'], 1)} | {_fmt(p['node_latency_ms']['p95'], 1)} | "
+                         f"{_fmt(p['topic_overhead_ms']['median'], 1)} | {kinds} | {p['misses']} |")
+        lines += ["", "The node's latency_ms is the planner's decision (DynaPlan's collision check and "
+                  "detour-or-wait) inside the callback; the topics' share is the rest (publish, DDS, the "
+                  "node's executor, the answer back)."]
+    else:
+        lines.append("Skipped (--skip-replan).")
+    lines += ["", "## obstacle_predictor: PoseArray -> predicted_obstacles", ""]
+    prow = []
+    for mode in modes:
+        for name, sizes in (r["modes"][mode].get("predictor") or {}).items():
+            prow += [(name, f"{mode} graph", s) for s in sizes.values()]
+    if r.get("predictor_cv"):
+        prow += [("cv", "standalone node", s) for s in r["predictor_cv"]["sizes"].values()]
+    if prow:
+        lines += [
+            f"PoseArrays of walking counterparts (0.5-1.3 m/s, 2 m apart) on `obstacle_poses` at "
+            f"{PREDICTOR_RATE_HZ:.0f} Hz for {r['predictor_seconds']:g} s per size; latency from publishing to "
+            f"receiving the predicted_obstacles message with that stamp; the first {PREDICTOR_WARMUP_MSGS} "
+            "PoseArrays of each size are not counted. The node keeps only the newest waiting PoseArray "
+            "(newest wins), so a PoseArray that arrives while a prediction runs may get no answer.",
+            "",
+            "| predictor | where | counterparts | answered / sent | median (ms) | p95 (ms) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, where, s in prow:
+            lines.append(f"| {name} | {where} | {s['counterparts']} | {s['answered']} / {s['counted']} | "
+                         f"{_fmt(s['latency_ms']['median'], 1)} | {_fmt(s['latency_ms']['p95'], 1)} |")
+        offs = sorted({o for _, _, s in prow for o in s["stamp_offsets_s"]})
+        if offs:
+            lines.append("")
+            lines.append("Answers carried the PoseArray's stamp" + (" + 0.4 s" if offs == [PRED_STEP_S] else
+                                                                   "" if offs == [0.0] else " (+0 / +0.4 s mixed)")
+                         + ".")
+    else:
+        lines.append("Skipped (--skip-predictor).")
+    busy = m["loadavg_start"][0] > 0.5 * (m["affinity"] or 1)
+    lines += [
+        "",
+        "## Notes",
+        "",
+        "- Every number is measured through the topics by a client node in the benchmark's process, on a graph "
+        "the benchmark starts and stops itself (`dechoi launch --mode MODE`), one mode after the other.",
+        "- Memory: VmRSS of the launcher and every descendant from /proc; RSS counts pages shared between the "
+        "processes of `children` (torch, the Python runtime) once per process, PSS shares them out, so PSS is "
+        "the fairer total. After warm-up = when the graph is ready (the generators warm up before they "
+        "advertise).",
+        "- While a motion plays, the action generator streams joint_states at 30 Hz (4 s); the next request "
+        "starts right after the answer, so it competes with that stream, as in real use.",
+        f"- Per-process memory, raw latencies and the re-plan events: {json_name}.",
+    ]
+    if busy:
+        lines.append(f"- The load average at start ({load}) shows a shared, busy machine: the timings are "
+                     "pessimistic and noisy; rerun on a quiet machine for the committed page.")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    from dechoi_ros.nodes.launcher import default_config
+
+    p = argparse.ArgumentParser(prog="dechoi bench ros", description=__doc__.split("\n\n")[0],
+                                epilog="Writes OUT/ros_bench.md and OUT/ros_bench.json.")
+    p.add_argument("--requests", type=int, default=20, help="timed requests per mode after the first (default 20)")
+    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="launch modes (default both)")
+    p.add_argument("--out", default=str(REPO_DIR / "docs" / "results"), help="folder for ros_bench.md/.json")
+    p.add_argument("--config", default=str(default_config()), help="parameter file of the graph")
+    p.add_argument("--seed", type=int, default=0, help="seed of the goals, the scene and the counterparts")
+    p.add_argument("--replans", type=int, default=20, help="re-plan events per mode (default 20)")
+    p.add_argument("--counterparts", type=int, nargs="+", default=list(COUNTERPARTS),
+                   help="counterpart counts of the predictor runs (default 5 20 50)")
+    p.add_argument("--predictor-seconds", type=float, default=4.0, help="seconds of 10 Hz PoseArrays per size")
+    p.add_argument("--skip-predictor", action="store_true", help="no obstacle_predictor runs")
+    p.add_argument("--skip-cv", action="store_true", help="no standalone constant-velocity predictor run")
+    p.add_argument("--skip-replan", action="store_true", help="no re-plan events")
+    p.add_argument("--skip-library", action="store_true", help="no in-process library reference")
+    p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for one answer")
+    p.add_argument("--ready-timeout", type=float, default=300.0, help="seconds to wait for a graph to be ready")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID of the benchmark's graphs (default: 40-99 from the process id)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.requests < 1 or args.replans < 0 or args.predictor_seconds <= 0:
+        raise DechoiError("--requests must be >= 1, --replans >= 0 and --predictor-seconds > 0")
+    if any(n < 1 for n in args.counterparts):
+        raise DechoiError("--counterparts must be positive")
+    args.config = Path(args.config) if args.config else None
+    if args.config is not None and not args.config.is_file():
+        raise DechoiError(f"parameter file not found: {args.config}")
+    domain = args.domain_id if args.domain_id is not None else 40 + os.getpid() % 60
+    if not 0 <= domain <= 232:
+        raise DechoiError(f"--domain-id must be in 0..232, got {domain}")
+    modes = list(dict.fromkeys(args.modes))
+    given = list(sys.argv[1:] if argv is None else argv)
+    report: dict[str, Any] = {
+        "command": " ".join(["dechoi bench ros", *given]),
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "machine": machine_info(), "domain_id": domain, "requests": args.requests, "seed": args.seed,
+        "config": _rel(args.config), "predictor_seconds": args.predictor_seconds, "replans": args.replans,
+        "counterparts": args.counterparts, "targets": {"request_median_s": TARGET_REQUEST_S,
+                                                       "replan_median_ms": TARGET_REPLAN_MS},
+        "library": None, "modes": {}, "predictor_cv": None,
+    }
+    goals = request_goals(args.requests + 1, args.seed)
+
+    old_handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl-C and SIGTERM both end in KeyboardInterrupt, so every graph is stopped on the way out
+        # (SIGINT explicitly too: a shell starts background jobs with SIGINT ignored).
+        def on_signal(signum, frame):
+            raise KeyboardInterrupt
+
+        old_handlers = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    old_range = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for this process's client contexts
+    try:
+        with tempfile.TemporaryDirectory(prefix="dechoi_bench_ros_") as tmp:
+            log_dir = Path(tmp)
+            if not args.skip_library:
+                log("library: loading the pipeline and timing the requests in this process")
+                report["library"] = library_reference(goals[1:])
+                s = report["library"]["total"]
+                log(f"library: median {_fmt(s['median'], 3)} s, p95 {_fmt(s['p95'], 3)} s")
+            for mode in modes:
+                report["modes"][mode] = run_mode(mode, args, goals, domain, log_dir)
+            if not args.skip_predictor and not args.skip_cv:
+                report["predictor_cv"] = run_cv_predictor(args, domain, log_dir)
+            if not args.skip_replan:
+                report["replan_alone"] = run_replan_alone(args, domain, log_dir)
+    finally:
+        for sig, handler in old_handlers.items():
+            signal.signal(sig, handler)
+        if old_range is None:
+            os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+        else:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = old_range
+    md, js = write_report(report, Path(args.out))
+    log(f"wrote {_rel(md)} and {_rel(js)}")
+    print(json.dumps({"markdown": str(md), "json": str(js), "modes": {
+        m: {"request_median_s": d.get("requests", {}).get("joint_trajectory", {}).get("median"),
+            "replan_median_ms": (d.get("replan") or {}).get("plan_ms", {}).get("median")}
+        for m, d in report["modes"].items()}}, indent=1))
+    return 0
