@@ -22,10 +22,27 @@ CACHE_ENV = "DECHOI_CACHE"
 
 
 def cache_dir() -> Path:
-    """A writable folder for derived artefacts (SDF grids, text-embedding caches)."""
-    path = Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "dechoi_ros"))
-    path.mkdir(parents=True, exist_ok=True)
+    """A writable folder for derived artefacts (SDF grids, text-embedding caches); one-line DechoiError when
+    ``$DECHOI_CACHE`` (or the default) is a file or cannot be created or written."""
+    from dechoi_ros.errors import DechoiError
+
+    path = Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "dechoi_ros").expanduser()
+    key = str(path)
+    if key in _CHECKED:
+        return path
+    if path.exists() and not path.is_dir():
+        raise DechoiError(f"cache folder {path} (${CACHE_ENV}) is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DechoiError(f"cannot create cache folder {path} (${CACHE_ENV}): {err.strerror or err}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise DechoiError(f"cache folder {path} (${CACHE_ENV}) is not writable")
+    _CHECKED.add(key)
     return path
+
+
+_CHECKED: set[str] = set()
 
 
 def eth_ucy_root() -> Path:

@@ -82,16 +82,51 @@ def _resolve(path: str | Path | None, gender: str) -> tuple[Path, bool]:
     return p, p.resolve() == mannequin_path().resolve()
 
 
+#: Set to 1 to load SMPL-X ``.pkl`` files (pickles: loading one can run code). The ``.npz`` needs no opt-in.
+ALLOW_PICKLE_ENV = "DECHOI_ALLOW_PICKLE"
+
+
+def _safe_npz_for_smplx(path: Path, arrays: dict, object_keys: list[str]) -> Path:
+    """``path`` itself when it holds no pickled (object) arrays, else a numeric-only copy in the cache.
+
+    smplx opens the file again with ``allow_pickle=True``; that only unpickles object members, so a file
+    (or copy) without any is safe to hand it.
+    """
+    if not object_keys:
+        return path
+    from dechoi_ros.io_safety import atomic_savez, file_digest
+    from dechoi_ros.settings import cache_dir
+
+    copy = cache_dir() / "body_models" / f"{file_digest(path).split(':', 1)[1][:24]}_{path.stem}.npz"
+    if not copy.is_file():
+        atomic_savez(copy, **arrays)
+    return copy
+
+
 def _read_arrays(path: Path) -> dict:
-    """The model file's arrays, or a one-line BodyModelError."""
+    """The model file's arrays, or a one-line BodyModelError.
+
+    ``.npz`` files load with ``allow_pickle=False`` (members that are pickled objects are skipped: smplx needs
+    none of them); ``.pkl`` files are pickles and load only with ``$DECHOI_ALLOW_PICKLE=1``.
+    """
     if not path.exists():
         raise BodyModelError(f"{path}: body-model file not found")
     ext = path.suffix.lower()
+    object_keys: list[str] = []
     try:
         if ext == ".npz":
-            with np.load(path, allow_pickle=True) as data:
-                arrays = {k: data[k] for k in data.files}
+            arrays = {}
+            with np.load(path, allow_pickle=False) as data:
+                for k in data.files:
+                    try:
+                        arrays[k] = data[k]
+                    except ValueError:  # "Object arrays cannot be loaded when allow_pickle=False"
+                        object_keys.append(k)
         elif ext == ".pkl":
+            if os.environ.get(ALLOW_PICKLE_ENV) != "1":
+                raise BodyModelError(f"{path}: a .pkl body model is a pickle, which can run code when loaded; use "
+                                     f"the SMPLX_*.npz of the same release, or set {ALLOW_PICKLE_ENV}=1 if you "
+                                     f"trust this file")
             with open(path, "rb") as fh:
                 arrays = dict(pickle.load(fh, encoding="latin1"))
         else:
@@ -118,6 +153,8 @@ def _read_arrays(path: Path) -> dict:
             raise BodyModelError(f"{path}: malformed SMPL-X array {key} of shape {got} (expected {want}...)")
     if nj != 55:
         raise BodyModelError(f"{path}: an SMPL-X model has 55 joints, this file has {nj}")
+    if ext == ".npz":
+        arrays["__smplx_path__"] = _safe_npz_for_smplx(path, arrays, object_keys)
     return arrays
 
 
@@ -137,9 +174,10 @@ class BodyModel:
         import smplx
 
         ext = path.suffix.lower().lstrip(".")
+        load_path = arrays.pop("__smplx_path__", path)
         try:
             self.smplx = smplx.SMPLX(
-                str(path), ext=ext, gender=gender, num_betas=NUM_BETAS, use_pca=False, flat_hand_mean=True,
+                str(load_path), ext=ext, gender=gender, num_betas=NUM_BETAS, use_pca=False, flat_hand_mean=True,
                 batch_size=1,
             )
             with torch.no_grad():  # one evaluation finds arrays that load but do not fit together

@@ -17,8 +17,20 @@ from dechoi_ros import __version__
 from dechoi_ros.errors import DechoiError
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr (exit 2), like every other bad input.
+
+    ``add_parser`` of its subparsers makes more of this class, so every verb behaves the same.
+    """
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        from dechoi_ros.io_safety import printable
+
+        self.exit(2, f"{self.prog}: error: {printable(message)} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="dechoi",
         description=(
             "Synthesize full-body human-object interactions (DecHOI). "
@@ -48,12 +60,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = args.func(args)
     except DechoiError as err:
-        print(f"dechoi {args.verb}: error: {err}", file=sys.stderr)
+        print(f"dechoi {args.verb}: error: {_one_line(err)}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a full disk, a folder that cannot be written: the environment, not a bug
+        where = f" ({err.filename})" if getattr(err, "filename", None) else ""
+        print(f"dechoi {args.verb}: error: {_one_line(err.strerror or err)}{where}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"dechoi {args.verb}: error: out of memory (try smaller sizes; see the README's limits)",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
     return int(result or 0)
+
+
+def _one_line(err) -> str:
+    """An error message as one printable line (no raw control characters reach the terminal)."""
+    from dechoi_ros.io_safety import printable
+
+    return printable(" ".join(str(err).split()))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,7 +5,13 @@ import argparse
 import json
 from pathlib import Path
 
+from dechoi_ros.cli._args import int_range, seed_type, workers_type
 from dechoi_ros.errors import DechoiError
+
+#: As dechoi_ros.data.synthetic.generate.MAX_SEQUENCES (not imported: --help stays fast).
+MAX_SEQUENCES = 100_000
+#: Contact-sheet bounds of 'data render': sequences and poses per sequence.
+MAX_RENDER_COUNT, MAX_RENDER_FRAMES = 48, 16
 
 
 def register(subparsers) -> None:
@@ -16,10 +22,13 @@ def register(subparsers) -> None:
     verbs = parser.add_subparsers(dest="data_verb", metavar="ACTION")
 
     synth = verbs.add_parser("synth", help="generate synthetic sequences into DIR (FBM file layout)")
-    synth.add_argument("--out", required=True, help="output folder (created)")
-    synth.add_argument("--sequences", type=int, default=100, help="number of sequences (default 100)")
-    synth.add_argument("--seed", type=int, default=0, help="global seed (default 0)")
-    synth.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    synth.add_argument("--out", required=True, help="output folder (created; must be empty unless --overwrite)")
+    synth.add_argument("--overwrite", action="store_true",
+                       help="replace what is in --out (only once the new dataset is complete)")
+    synth.add_argument("--sequences", type=int_range(1, MAX_SEQUENCES), default=100,
+                       help=f"number of sequences, 1..{MAX_SEQUENCES} (default 100)")
+    synth.add_argument("--seed", type=seed_type, default=0, help="global seed, 0..2**32-1 (default 0)")
+    synth.add_argument("--workers", type=workers_type, default=2, help="worker processes, 1..64 (default 2)")
     synth.add_argument("--style", choices=("train", "unseen"), default="train",
                        help="object designs: training variations or the unseen test designs (subjects 16-17)")
     synth.add_argument("--no-cache", action="store_true", help="skip building the window cache and stats")
@@ -37,8 +46,10 @@ def register(subparsers) -> None:
     render.add_argument("dir")
     render.add_argument("--out", required=True, help="PNG path")
     render.add_argument("--split", default="train", choices=("train", "test"))
-    render.add_argument("--count", type=int, default=6, help="number of sequences (different families first)")
-    render.add_argument("--frames", type=int, default=5, help="poses drawn per sequence (1: the middle of the hand contact)")
+    render.add_argument("--count", type=int_range(1, MAX_RENDER_COUNT), default=6,
+                        help=f"number of sequences, 1..{MAX_RENDER_COUNT} (different families first)")
+    render.add_argument("--frames", type=int_range(1, MAX_RENDER_FRAMES), default=5,
+                        help=f"poses drawn per sequence, 1..{MAX_RENDER_FRAMES} (1: the middle of the hand contact)")
     render.set_defaults(func=_render)
     parser.set_defaults(func=lambda args: parser.print_help() or 1)
 
@@ -46,11 +57,8 @@ def register(subparsers) -> None:
 def _synth(args: argparse.Namespace) -> int:
     from dechoi_ros.data.synthetic.generate import synthesize_dataset
 
-    if args.sequences < 1:
-        raise DechoiError(f"--sequences must be at least 1, got {args.sequences}")
-    if args.workers < 1:
-        raise DechoiError(f"--workers must be at least 1, got {args.workers}")
-    report = synthesize_dataset(args.out, args.sequences, args.seed, args.workers, args.style)
+    report = synthesize_dataset(args.out, args.sequences, args.seed, args.workers, args.style,
+                                overwrite=args.overwrite)
     print(f"wrote {report['written']} sequences to {args.out} in {report['wall_seconds']} s "
           f"({len(report['dropped'])} dropped after {report['failed_attempts']} failed attempts, "
           f"{report['regenerated_sequences']} regenerated)")
@@ -71,6 +79,9 @@ def _stats(args: argparse.Namespace) -> int:
             continue
         found = True
         records = load_split(args.dir, split)
+        if not records:
+            print(f"{split}: 0 sequences")
+            continue
         frames = [len(r["trans"]) for r in records]
         fam = Counter(r.get("family", "?") for r in records)
         obj = Counter(r["obj_name"] for r in records)
@@ -84,7 +95,11 @@ def _stats(args: argparse.Namespace) -> int:
         raise DechoiError(f"{args.dir}: no {' or '.join(SPLIT_FILES.values())} found")
     report = Path(args.dir) / "synth_report.json"
     if report.exists():
-        rep = json.loads(report.read_text())
+        try:
+            rep = json.loads(report.read_text())
+            rep["written"], rep["requested"], rep["dropped"], rep["failed_attempts"], rep["wall_seconds"]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise DechoiError(f"{report}: unreadable generator report ({type(err).__name__}: {err})") from None
         print(f"generator report: {rep['written']}/{rep['requested']} written, {len(rep['dropped'])} dropped, "
               f"{rep['failed_attempts']} failed attempts {rep.get('failure_reasons', {})}, {rep['wall_seconds']} s")
     return 0
@@ -92,6 +107,12 @@ def _stats(args: argparse.Namespace) -> int:
 
 def _cache(args: argparse.Namespace) -> int:
     from dechoi_ros.data.dataset import build_all_caches
+    from dechoi_ros.data.fbm_loader import SPLIT_FILES
+
+    if not Path(args.dir).is_dir():
+        raise DechoiError(f"{args.dir}: no such dataset folder")
+    if not any((Path(args.dir) / f).is_file() for f in SPLIT_FILES.values()):
+        raise DechoiError(f"{args.dir}: no {' or '.join(SPLIT_FILES.values())} found")
 
     for path in build_all_caches(args.dir):
         print(f"wrote {path}")
@@ -99,8 +120,10 @@ def _cache(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
+    from dechoi_ros.io_safety import ensure_writable_file
     from dechoi_ros.render.sequence import render_dataset_sheet
 
+    ensure_writable_file(args.out, "--out")
     path = render_dataset_sheet(args.dir, args.out, split=args.split, count=args.count, frames=args.frames)
     print(f"wrote {path}")
     return 0

@@ -4,6 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from dechoi_ros.cli._args import finite_float, int_range, seed_type
+
+#: As dechoi_ros.synthesis.request.MAX_NUM_SAMPLES / MAX_STEPS (not imported: --help stays fast).
+MAX_NUM_SAMPLES = 64
+MAX_STEPS = 1000
+
 KINDS = ("npz", "glb", "gif", "png")  # as dechoi_ros.synthesis.outputs.KINDS (not imported: --help stays fast)
 DEFAULT_INSTRUCTION = "Lift the box, move the box, and put down the box."
 CHECKPOINTS_ENV = "DECHOI_CHECKPOINTS"
@@ -18,7 +24,7 @@ def add_generation_options(parser: argparse.ArgumentParser) -> None:
                         help="file stem: NAME.npz, NAME.glb, NAME.gif, NAME_contact_sheet.png (default: interaction)")
     parser.add_argument("--formats", nargs="+", choices=KINDS, default=list(KINDS),
                         help="which files to write (default: all of npz glb gif png)")
-    parser.add_argument("--gif-step", type=int, default=2, metavar="N",
+    parser.add_argument("--gif-step", type=int_range(1, 120), default=2, metavar="N",
                         help="draw every N-th frame in the GIF (default 2: 60 pictures, played in real time)")
     parser.add_argument("--guidance", action=argparse.BooleanOptionalAction, default=None,
                         help="inference guidance of the action generator (hands onto the object, feet on the "
@@ -31,18 +37,20 @@ def register(subparsers) -> None:
                               description=__doc__)
     p.add_argument("--instruction", default=DEFAULT_INSTRUCTION, help="what the person does (quoted)")
     p.add_argument("--object", default="largebox", help="catalog object name or a mesh file (default: largebox)")
-    p.add_argument("--goal", nargs="+", type=float, default=[1.5, 0.5], metavar="X",
+    p.add_argument("--goal", nargs="+", type=finite_float, default=[1.5, 0.5], metavar="X",
                    help="goal of the object centroid: X Y [Z] in metres (default: 1.5 0.5)")
-    p.add_argument("--object-position", nargs="+", type=float, default=None, metavar="X",
+    p.add_argument("--object-position", nargs="+", type=finite_float, default=None, metavar="X",
                    help="object start translation X Y [Z] (default: 1.2 0 0, in front of the person)")
-    p.add_argument("--human-position", nargs=2, type=float, default=None, metavar=("X", "Y"),
+    p.add_argument("--human-position", nargs=2, type=finite_float, default=None, metavar=("X", "Y"),
                    help="pelvis start X Y; the person stands on the floor (default: 0 0)")
-    p.add_argument("--facing", type=float, default=0.0, help="heading of the person in degrees from +x")
+    p.add_argument("--facing", type=finite_float, default=0.0, help="heading of the person in degrees from +x")
     p.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"), default=None,
                    help="sampler (default: the pipeline's measured choice)")
-    p.add_argument("--steps", type=int, default=None, help="denoising steps (default per sampler)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--num-samples", type=int, default=1)
+    p.add_argument("--steps", type=int_range(1, MAX_STEPS), default=None,
+                   help=f"denoising steps, 1..{MAX_STEPS} (default per sampler)")
+    p.add_argument("--seed", type=seed_type, default=0, help="seed, 0..2**32-1 (default 0)")
+    p.add_argument("--num-samples", type=int_range(1, MAX_NUM_SAMPLES), default=1,
+                   help=f"samples to draw, 1..{MAX_NUM_SAMPLES} (default 1)")
     add_generation_options(p)
     p.set_defaults(func=handler)
 
@@ -66,10 +74,18 @@ def run_request(request, args: argparse.Namespace) -> int:
     import os
     import time
 
+    import numpy as np
     import torch
 
+    from dechoi_ros.io_safety import ensure_writable_dir, printable, safe_stem
     from dechoi_ros.synthesis.api import load_pipeline, synthesize
     from dechoi_ros.synthesis.outputs import write_outputs
+
+    from dechoi_ros.objects.catalog import resolve_object
+
+    safe_stem(args.name)
+    request.check_placement(resolve_object(request.object))  # mesh-dependent checks, before anything loads
+    ensure_writable_dir(args.out)  # before synthesis: a folder that cannot be written must not cost the work
 
     flag = getattr(args, "guidance", None)
     if flag is not None and not (flag and isinstance(request.guidance, dict)):  # --guidance keeps a file's settings
@@ -80,21 +96,24 @@ def run_request(request, args: argparse.Namespace) -> int:
     t_load = time.perf_counter() - t0
     result = synthesize(request, pipeline=pipeline, progress=not args.quiet)
     t_synth = time.perf_counter() - t0 - t_load
-    written = write_outputs(result, args.out, tuple(args.formats), stem=args.name, gif_step=max(1, args.gif_step))
+    written = write_outputs(result, args.out, tuple(args.formats), stem=args.name, gif_step=args.gif_step)
     total = time.perf_counter() - t0
     items = result if isinstance(result, list) else [result]
     from dechoi_ros.synthesis.figures import part_contact
 
     for item in items:
         parts = part_contact(item)
-        end = item.object_centroids()[-1]
-        err = 100.0 * float(((end - item.metadata["goal_centroid"]) ** 2).sum() ** 0.5)
-        print(f"'{item.instruction}' with {item.obj_name}: {item.num_frames} frames, "
+        cents = item.object_centroids()
+        goal = np.asarray(item.metadata["goal_centroid"], np.float64)
+        # measured on the generated motion: the last frame is the goal condition itself, so the frame before it
+        err = 100.0 * float(np.linalg.norm(cents[-2 if len(cents) > 1 else -1] - goal))
+        print(f"'{printable(item.instruction)}' with {printable(item.obj_name)}: {item.num_frames} frames, "
               f"hand contact {100 * parts[:, :2].any(1).mean():.0f}% of frames, "
-              f"foot contact {100 * parts[:, 2:].any(1).mean():.0f}%, object end {err:.1f} cm from the goal")
+              f"foot contact {100 * parts[:, 2:].any(1).mean():.0f}%, object {err:.1f} cm from the goal one frame "
+              f"before the end (the last frame is set onto the goal)")
     for kind, paths in written.items():
         for path in paths:
-            print(f"wrote {kind}: {path}")
+            print(f"wrote {kind}: {printable(str(path))}")
     print(f"wall time: {total:.1f} s (load {t_load:.1f} s, synthesis {t_synth:.1f} s, "
           f"files {total - t_load - t_synth:.1f} s; sampler {items[0].metadata['sampler']}, steps {items[0].metadata['steps']}, "
           f"guidance {'on' if items[0].metadata.get('guidance') else 'off'})")

@@ -7,7 +7,11 @@ import shlex
 import sys
 from pathlib import Path
 
+from dechoi_ros.cli._args import float_range, int_range, seed_type, workers_type
 from dechoi_ros.settings import REPO_DIR
+
+#: Bounds of the table options: windows per sampling batch, and seeds per row.
+MAX_BATCH_SIZE, MAX_SEEDS = 1024, 64
 
 CONFIG_DIR = REPO_DIR / "config"
 
@@ -23,9 +27,9 @@ def register(subparsers) -> None:
     train.add_argument("--data", required=True, help="dataset folder (FullBodyManipulation layout)")
     train.add_argument("--config", default=str(CONFIG_DIR / "eval_evaluator.yaml"), help="YAML options")
     train.add_argument("--out", help="weights file (default: the shipped dechoi_ros/assets/evaluator/evaluator.pt)")
-    train.add_argument("--max-steps", type=int, dest="max_steps")
-    train.add_argument("--max-minutes", type=float, dest="max_minutes")
-    train.add_argument("--seed", type=int)
+    train.add_argument("--max-steps", type=int_range(0, 10**9), dest="max_steps")
+    train.add_argument("--max-minutes", type=float_range(0.0, 10**6), dest="max_minutes")
+    train.add_argument("--seed", type=seed_type)
     train.add_argument("--init-from", dest="init_from", help="warm start from these evaluator weights")
     train.set_defaults(func=_train)
 
@@ -47,11 +51,12 @@ def register(subparsers) -> None:
         tab.add_argument("--evaluator", help="evaluator weights (default: shipped)")
         tab.add_argument("--methods", help="comma-separated rows: gt,chois,linear,dechoi,oracle")
         tab.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"))
-        tab.add_argument("--steps", type=int)
-        tab.add_argument("--seeds", help="comma-separated seeds")
-        tab.add_argument("--limit", type=int, help="first N windows only")
-        tab.add_argument("--batch-size", type=int, dest="batch_size", help="windows per sampling batch")
-        tab.add_argument("--workers", type=int,
+        tab.add_argument("--steps", type=int_range(1, 1000), help="sampler steps, 1..1000")
+        tab.add_argument("--seeds", help=f"comma-separated seeds (at most {MAX_SEEDS}, each 0..2**32-1)")
+        tab.add_argument("--limit", type=int_range(1), help="first N windows only")
+        tab.add_argument("--batch-size", type=int_range(1, MAX_BATCH_SIZE), dest="batch_size",
+                         help=f"windows per sampling batch, 1..{MAX_BATCH_SIZE}")
+        tab.add_argument("--workers", type=workers_type,
                          help="metric worker processes scoring while the next batch samples (default: config, 1)")
         tab.add_argument("--guidance", action=argparse.BooleanOptionalAction, default=None,
                          help="AG reconstruction guidance (dechoi_ros.guidance defaults) on the linear, dechoi "
@@ -113,11 +118,24 @@ def _guidance(flag: bool | None, config: str | None):
 def _table(args: argparse.Namespace) -> int:
     from dechoi_ros.evaluation.runner import TableConfig, run_table
 
+    from dechoi_ros.errors import DechoiError
+    from dechoi_ros.io_safety import safe_stem
+
     split = lambda s, f=str: None if s is None else [f(x) for x in s.split(",") if x]  # noqa: E731
+    seeds = None
+    if args.seeds is not None:
+        try:
+            seeds = split(args.seeds, int)
+        except ValueError:
+            raise DechoiError(f"--seeds must be comma-separated integers, got {args.seeds!r}") from None
+        if not seeds or len(seeds) > MAX_SEEDS or any(not 0 <= x <= 2**32 - 1 for x in seeds):
+            raise DechoiError(f"--seeds must be 1..{MAX_SEEDS} integers in 0..2**32-1, got {args.seeds!r}")
+    if args.name is not None:
+        safe_stem(args.name)
     cfg = TableConfig.from_yaml(Path(args.config) if args.config else None, data_dir=args.data,
                                 checkpoints=args.checkpoints, tg=args.tg, ag=args.ag, chois=args.chois, evaluator=args.evaluator,
                                 methods=split(args.methods), sampler=args.sampler, steps=args.steps,
-                                seeds=split(args.seeds, int), limit=args.limit, out_dir=args.out_dir,
+                                seeds=seeds, limit=args.limit, out_dir=args.out_dir,
                                 name=args.name, title=args.title, batch_size=args.batch_size,
                                 workers=args.workers, guidance=_guidance(args.guidance, args.config))
     result = run_table(cfg, command=_command())

@@ -4,7 +4,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dechoi_ros.cli._args import float_range, int_range, seed_type, threads_type
+
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
+#: Bounds: training epochs, windows per step, best-of-K samples, benchmark agents and calls.
+MAX_EPOCHS, MAX_BATCH, MAX_SAMPLES, MAX_AGENTS, MAX_CALLS = 100_000, 65_536, 1000, 1000, 1_000_000
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -15,15 +19,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--split", nargs="+", default=["all"], choices=SPLITS + ("all",))
     train.add_argument("--out", type=Path, default=Path("out/predictor"), help="checkpoints and logs")
     train.add_argument("--data", type=Path, default=None, help="ETH/UCY root (default $DECHOI_ETH_UCY)")
-    train.add_argument("--epochs", type=int, default=100)
+    train.add_argument("--epochs", type=int_range(1, MAX_EPOCHS), default=100)
     train.add_argument("--optimizer", choices=("adam", "sgd"), default="adam")
-    train.add_argument("--lr", type=float, default=0.003)
-    train.add_argument("--lr-step", type=int, default=70)
-    train.add_argument("--lr-gamma", type=float, default=0.2)
-    train.add_argument("--batch", type=int, default=128, help="windows per optimizer step")
+    train.add_argument("--lr", type=float_range(0.0, 10.0, lo_open=True), default=0.003)
+    train.add_argument("--lr-step", type=int_range(1, MAX_EPOCHS), default=70)
+    train.add_argument("--lr-gamma", type=float_range(0.0, 1.0, lo_open=True), default=0.2)
+    train.add_argument("--batch", type=int_range(1, MAX_BATCH), default=128, help="windows per optimizer step")
     train.add_argument("--no-rotation", action="store_true", help="disable random-rotation augmentation")
-    train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--threads", type=int, default=1)
+    train.add_argument("--seed", type=seed_type, default=0)
+    train.add_argument("--threads", type=threads_type, default=1)
     train.set_defaults(func=_train)
 
     ev = verbs.add_parser("eval", help="best-of-K ADE/FDE of weights on the test folders")
@@ -31,9 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--weights", type=Path, default=None,
                     help="folder with <split>.pt (default: the shipped weights)")
     ev.add_argument("--data", type=Path, default=None)
-    ev.add_argument("--samples", type=int, default=20)
-    ev.add_argument("--seed", type=int, default=0)
-    ev.add_argument("--threads", type=int, default=1)
+    ev.add_argument("--samples", type=int_range(1, MAX_SAMPLES), default=20, help=f"best of K, 1..{MAX_SAMPLES}")
+    ev.add_argument("--seed", type=seed_type, default=0)
+    ev.add_argument("--threads", type=threads_type, default=1)
     ev.set_defaults(func=_eval)
 
     sh = verbs.add_parser("ship", help="copy trained weights into the package and write the model card")
@@ -45,14 +49,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rep.add_argument("--weights", type=Path, default=None)
     rep.add_argument("--data", type=Path, default=None)
     rep.add_argument("--out", type=Path, default=Path("docs/results/predictor_ade_fde"))
-    rep.add_argument("--scene-seeds", type=int, default=20, help="procedural scenarios to test on (0 = skip)")
-    rep.add_argument("--threads", type=int, default=1)
+    rep.add_argument("--scene-seeds", type=int_range(0, 10_000), default=20, help="procedural scenarios to test on (0 = skip)")
+    rep.add_argument("--threads", type=threads_type, default=1)
     rep.set_defaults(func=_report)
 
     bench = verbs.add_parser("bench", help="time one prediction for N counterparts")
-    bench.add_argument("--agents", type=int, default=5)
-    bench.add_argument("--calls", type=int, default=200)
-    bench.add_argument("--threads", type=int, default=1)
+    bench.add_argument("--agents", type=int_range(1, MAX_AGENTS), default=5)
+    bench.add_argument("--calls", type=int_range(1, MAX_CALLS), default=200)
+    bench.add_argument("--threads", type=threads_type, default=1)
     bench.set_defaults(func=_bench)
 
 
@@ -93,7 +97,10 @@ def _eval(args: argparse.Namespace) -> int:
         if not path.exists():
             raise DechoiError(f"{path}: no weights for split {split}")
         model = SocialSTGCNN()
-        model.load_state_dict(torch.load(path, weights_only=True))
+        try:
+            model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+        except Exception as err:  # truncated, foreign or another architecture's weights
+            raise DechoiError(f"{path}: unreadable predictor weights ({type(err).__name__})") from None
         res = evaluate_split(model, split, args.data, args.samples, args.seed)
         r2, r1 = res["min_peds_2"], res["min_peds_1"]
         print(f"{split:8s} {r2['ade']:6.3f} {r2['fde']:6.3f} {r1['ade']:6.3f} {r1['fde']:6.3f}")

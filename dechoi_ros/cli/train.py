@@ -8,12 +8,15 @@ Examples::
     torchrun --nproc_per_node 2 --no-python dechoi train ag --config config/train_ag.yaml --ddp
 
 A run writes ``last.pt`` (resumable), ``ema.pt`` (shippable EMA weights) and
-``log.jsonl`` (losses) to ``out_dir``; touch ``out_dir/STOP`` to end it cleanly.
+``log.jsonl`` (losses) to ``out_dir``; touch ``out_dir/STOP`` to end it cleanly. A folder that already
+holds a run is refused unless ``--resume`` (continue it) or ``--overwrite`` (delete it and start over).
 """
 from __future__ import annotations
 
 import argparse
 import json
+
+from dechoi_ros.cli._args import float_range, int_range, seed_type, threads_type
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -25,11 +28,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", help="dataset folder (overrides data_dir of the config)")
     p.add_argument("--out", help="output folder (overrides out_dir of the config)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt if it exists")
+    p.add_argument("--overwrite", action="store_true",
+                   help="delete an earlier run in OUT (last.pt, ema.pt, log.jsonl) and start over")
     p.add_argument("--init-from", help="warm start from another run's last.pt (other data; this data's stats)")
-    p.add_argument("--max-steps", type=int, help="stop after this many optimizer steps in total")
-    p.add_argument("--max-minutes", type=float, help="stop after this many minutes of this process")
-    p.add_argument("--threads", type=int, help="torch intra-op threads (default: num_threads of the config)")
-    p.add_argument("--seed", type=int, help="seed (overrides the config)")
+    p.add_argument("--max-steps", type=int_range(0, 10**9), help="stop after this many optimizer steps in total")
+    p.add_argument("--max-minutes", type=float_range(0.0, 10**6), help="stop after this many minutes of this process")
+    p.add_argument("--threads", type=threads_type, help="torch intra-op threads (default: num_threads of the config)")
+    p.add_argument("--seed", type=seed_type, help="seed (overrides the config)")
     p.add_argument("--ddp", action="store_true", help="join a torch.distributed group set up by torchrun")
     p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     p.set_defaults(func=handle)
@@ -49,6 +54,13 @@ def handle(args: argparse.Namespace) -> int:
         raise DechoiError(f"{args.config} configures a {cfg.kind}, not a {args.kind}")
     if not cfg.data_dir:
         raise DechoiError(f"{args.config}: no data_dir; pass --data DIR")
+    if args.resume and args.overwrite:
+        raise DechoiError("pass --resume or --overwrite, not both")
+    from dechoi_ros.training.trainer import check_run_dir
+
+    check_run_dir(cfg.out_dir, args.resume, args.overwrite)  # before the data loads
+    if args.init_from and not Path(args.init_from).is_file():
+        raise DechoiError(f"--init-from {args.init_from}: no such checkpoint")
     torch.set_num_threads(max(1, cfg.num_threads))
     rank = 0
     if args.ddp:
@@ -56,7 +68,7 @@ def handle(args: argparse.Namespace) -> int:
         rank, _ = init_from_env()
     try:
         summary = run_training(cfg, resume=args.resume, progress=not args.no_progress and rank == 0,
-                               init_from=args.init_from)
+                               init_from=args.init_from, overwrite=args.overwrite)
     finally:
         if args.ddp:
             from dechoi_ros.training.distributed import shutdown
@@ -66,7 +78,8 @@ def handle(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_training(cfg, resume: bool = False, progress: bool = True, init_from: str | None = None) -> dict:
+def run_training(cfg, resume: bool = False, progress: bool = True, init_from: str | None = None,
+                 overwrite: bool = False) -> dict:
     """Load data, encode the instructions once, train; the summary of :meth:`Trainer.train`."""
     from pathlib import Path
 
@@ -80,12 +93,17 @@ def run_training(cfg, resume: bool = False, progress: bool = True, init_from: st
     bank_path = Path(cfg.out_dir) / f"text_bank_{cfg.text_encoder}.pt"
     bank = None
     if bank_path.is_file():
-        cached = TextBank.load(bank_path)
-        if set(texts) <= set(cached.texts):
+        from dechoi_ros.errors import DataFileError
+
+        try:
+            cached = TextBank.load(bank_path)
+        except DataFileError:  # truncated or foreign: rebuilt below
+            cached = None
+        if cached is not None and set(texts) <= set(cached.texts):
             bank = cached
     if bank is None:
         bank = TextBank.build(get_text_encoder(cfg.text_encoder), texts)
         bank.save(bank_path)
     meta = dict(data.meta, text_encoder=cfg.text_encoder, distinct_texts=len(bank.texts))
     trainer = Trainer(cfg, data.train, data.val, bank, data.feat_lo, data.feat_hi, data_meta=meta)
-    return trainer.train(resume=resume, progress=progress, init_from=init_from)
+    return trainer.train(resume=resume, progress=progress, init_from=init_from, overwrite=overwrite)

@@ -6,6 +6,11 @@ writes ``window_cache_<split>_<mode>.npz`` beside the data; the min-max
 statistics of the training stride windows go to ``normalization_stats.json``.
 :class:`WindowDataset` loads a cache (building it if missing) and returns
 normalised items.
+
+Every derived file names its source: a cache stores the sha256 of the split file it was computed from
+(``source``), the statistics that of the training split. A cache or statistics file whose source differs
+from the split file now in the folder (the data was regenerated, or a run crashed between files) is rebuilt
+when building is allowed and refused otherwise, never used. Writes are atomic; a truncated file is an error.
 """
 from __future__ import annotations
 
@@ -35,6 +40,7 @@ def build_window_cache(data_dir: str | Path, split: str, mode: str, progress: bo
     from dechoi_ros.data.windows import window_starts
     from dechoi_ros.objects.bps import surface_points
 
+    source = source_digest(data_dir, split)  # before reading: a file replaced meanwhile shows as a mismatch
     records = load_split(data_dir, split)
     cols: dict[str, list] = {k: [] for k in (
         "features", "bps", "yaw", "offset", "obj_rot0", "obj_scale", "betas", "rest_offsets", "trans2joint",
@@ -84,42 +90,76 @@ def build_window_cache(data_dir: str | Path, split: str, mode: str, progress: bo
     }
     for key in STRING_FIELDS:
         arrays[key] = np.asarray(cols[key], dtype=str)
-    path = cache_path(data_dir, split, mode)
-    tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
-    return path
+    arrays["source"] = np.asarray(source)
+    from dechoi_ros.io_safety import atomic_savez
+
+    return atomic_savez(cache_path(data_dir, split, mode), **arrays)
+
+
+def source_digest(data_dir: str | Path, split: str) -> str:
+    """The sha256 of a split file: what its derived files are tied to."""
+    from dechoi_ros.data.fbm_loader import split_path
+    from dechoi_ros.io_safety import file_digest
+
+    path = split_path(data_dir, split)
+    if not path.is_file():
+        raise DataFileError(f"{path}: data file not found")
+    return file_digest(path)
+
+
+def _read_cache(path: Path) -> dict:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except Exception as err:  # truncated zip (BadZipFile, EOFError), object arrays, not an npz at all
+        raise DataFileError(f"{path}: unreadable window cache ({type(err).__name__}: {err}); "
+                            f"delete it or run 'dechoi data cache'") from None
 
 
 def load_window_cache(data_dir: str | Path, split: str, mode: str, build: bool = True) -> dict:
+    """A split's window cache; (re)built when missing or made from other data (``build``), else refused."""
     path = cache_path(data_dir, split, mode)
+    source = source_digest(data_dir, split)
     if not path.exists():
         if not build:
             raise DataFileError(f"{path}: window cache not found (run 'dechoi data cache {data_dir}')")
         build_window_cache(data_dir, split, mode)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            cache = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as err:
-        raise DataFileError(f"{path}: unreadable window cache ({err})") from None
+    cache = _read_cache(path)
     if int(cache.get("version", -1)) != CACHE_VERSION:
         raise DataFileError(f"{path}: window cache version {cache.get('version')} != {CACHE_VERSION}; rebuild it")
+    if str(cache.get("source", "")) != source:
+        if not build:
+            raise DataFileError(f"{path}: window cache was made from other data than {split}'s file now "
+                                f"(run 'dechoi data cache {data_dir}')")
+        build_window_cache(data_dir, split, mode)
+        cache = _read_cache(path)
+    cache.pop("source", None)
     return cache
 
 
 def compute_stats(data_dir: str | Path) -> Normalizer:
-    """Min-max statistics of the training stride windows, saved beside the data."""
+    """Min-max statistics of the training stride windows, saved beside the data (tied to the train split)."""
+    source = source_digest(data_dir, "train")
     cache = load_window_cache(data_dir, "train", "stride")
     norm = Normalizer.fit(cache["features"])
-    norm.save(Path(data_dir) / STATS_FILE)
+    norm.save(Path(data_dir) / STATS_FILE, source=source)
     return norm
 
 
 def load_stats(data_dir: str | Path, build: bool = True) -> Normalizer:
+    """The folder's statistics; recomputed when missing or made from another train split (``build``)."""
     path = Path(data_dir) / STATS_FILE
     if not path.exists() and build:
         return compute_stats(data_dir)
-    return Normalizer.load(path)
+    norm = Normalizer.load(path)
+    from dechoi_ros.data.fbm_loader import split_path
+
+    if split_path(data_dir, "train").is_file() and norm.source != source_digest(data_dir, "train"):
+        if not build:
+            raise DataFileError(f"{path}: statistics were computed from other data than the train split now "
+                                f"(run 'dechoi data cache {data_dir}')")
+        return compute_stats(data_dir)
+    return norm
 
 
 def build_all_caches(data_dir: str | Path) -> list[Path]:

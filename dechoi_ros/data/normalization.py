@@ -26,6 +26,8 @@ class Normalizer:
     minimum: np.ndarray
     maximum: np.ndarray
     channels: tuple[int, ...] = POSITION_CHANNELS
+    #: sha256 of the training split file the statistics came from ("" when unknown)
+    source: str = ""
 
     @classmethod
     def fit(cls, features: np.ndarray) -> "Normalizer":
@@ -59,13 +61,19 @@ class Normalizer:
         out[..., ch] = (features[..., ch] + 1.0) * 0.5 * rng + lo
         return out
 
-    def save(self, path: str | Path) -> Path:
+    def save(self, path: str | Path, source: str | None = None) -> Path:
+        """Write the statistics as json (atomically); ``source`` ties them to a split file's digest."""
+        from dechoi_ros.io_safety import atomic_write_json
+
         path = Path(path)
         if path.is_dir():
             path = path / STATS_FILE
-        path.write_text(json.dumps({"channels": list(self.channels), "min": self.minimum.tolist(),
-                                    "max": self.maximum.tolist()}, indent=1))
-        return path
+        if source is not None:
+            self.source = source
+        data = {"channels": list(self.channels), "min": self.minimum.tolist(), "max": self.maximum.tolist()}
+        if self.source:
+            data["source"] = self.source
+        return atomic_write_json(path, data, indent=1)
 
     @classmethod
     def load(cls, path: str | Path) -> "Normalizer":
@@ -76,10 +84,13 @@ class Normalizer:
             data = json.loads(path.read_text())
             mn, mx = np.asarray(data["min"], np.float64), np.asarray(data["max"], np.float64)
             channels = tuple(int(c) for c in data["channels"])
+            source = str(data.get("source", ""))
         except FileNotFoundError:
             raise DataFileError(f"{path}: normalization statistics not found") from None
-        except (OSError, ValueError, KeyError, TypeError) as err:
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
             raise DataFileError(f"{path}: malformed normalization statistics ({err})") from None
         if channels != tuple(POSITION_CHANNELS) or mn.shape != (len(channels),) or mx.shape != mn.shape:
             raise DataFileError(f"{path}: statistics do not match the 216-d feature layout")
-        return cls(mn, mx, channels)
+        if not (np.all(np.isfinite(mn)) and np.all(np.isfinite(mx))):
+            raise DataFileError(f"{path}: normalization statistics have non-finite values")
+        return cls(mn, mx, channels, source)

@@ -7,6 +7,10 @@ from typing import Any
 
 from dechoi_ros.errors import DechoiError
 
+#: At most this many gradient steps per sampler step (each costs one AG-sized backward pass; more would
+#: make a request run for hours).
+MAX_ITERATIONS = 100
+
 
 @dataclass(frozen=True)
 class GuidanceConfig:
@@ -73,8 +77,8 @@ class GuidanceConfig:
                 raise DechoiError(f"guidance {name} must be > 0, got {getattr(self, name)!r}")
         if int(self.onset_rest_frames) != self.onset_rest_frames or not 0 <= self.onset_rest_frames <= 60:
             raise DechoiError(f"guidance onset_rest_frames must be an integer in 0..60, got {self.onset_rest_frames!r}")
-        if int(self.iterations) != self.iterations or self.iterations < 0:
-            raise DechoiError(f"guidance iterations must be a non-negative integer, got {self.iterations!r}")
+        if int(self.iterations) != self.iterations or not 0 <= self.iterations <= MAX_ITERATIONS:
+            raise DechoiError(f"guidance iterations must be an integer in 0..{MAX_ITERATIONS}, got {self.iterations!r}")
         if int(self.max_timestep) != self.max_timestep or not 0 <= self.max_timestep <= 1000:
             raise DechoiError(f"guidance max_timestep must be an integer in 0..1000, got {self.max_timestep!r}")
         if self.contact_target >= self.contact_gate:
@@ -94,9 +98,11 @@ class GuidanceConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> "GuidanceConfig":
         """A config from a (partial) mapping; unknown keys are an error, not silently ignored."""
+        if data is not None and not isinstance(data, dict):
+            raise DechoiError(f"guidance settings must be a mapping, got {data!r}")
         data = dict(data or {})
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+        unknown = sorted(str(k) for k in set(data) - known)
         if unknown:
             raise DechoiError(f"unknown guidance setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         return cls(**data)

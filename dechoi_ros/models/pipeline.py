@@ -77,8 +77,18 @@ class DecHOIPipeline:
         choice = directory / SAMPLER_FILE
         if choice.is_file():
             import json
-            data = json.loads(choice.read_text())
-            pipe.default_sampler, pipe.default_steps = str(data["sampler"]), int(data["steps"])
+
+            from dechoi_ros.diffusion.schedule import DEFAULT_STEPS as _SAMPLERS
+            try:
+                data = json.loads(choice.read_text())
+                sampler, steps = data["sampler"], data["steps"]
+            except (OSError, ValueError, KeyError, TypeError) as err:
+                raise DechoiError(f"{choice}: malformed sampler choice ({type(err).__name__}: {err})") from None
+            if sampler not in _SAMPLERS or isinstance(steps, bool) or not isinstance(steps, int) \
+                    or not 1 <= steps <= 1000:
+                raise DechoiError(f"{choice}: sampler must be one of {', '.join(_SAMPLERS)} and steps an integer "
+                                  f"in 1..1000, got {sampler!r} / {steps!r}")
+            pipe.default_sampler, pipe.default_steps = str(sampler), int(steps)
             pipe.meta["sampler"] = data
         return pipe
 

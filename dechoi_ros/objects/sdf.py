@@ -147,8 +147,8 @@ class ObjectSDF:
 
 def _load_cached(path: Path, shape: tuple[int, int, int]) -> np.ndarray | None:
     try:
-        values = np.load(path)
-    except (OSError, ValueError):
+        values = np.load(path, allow_pickle=False)
+    except Exception:  # missing, truncated or foreign: rebuilt
         return None
     return values if values.shape == shape and values.dtype == np.float32 else None
 

@@ -127,9 +127,9 @@ class SceneSDF:
 
 def _load(path: Path, shape: tuple[int, ...]):
     try:
-        with np.load(path) as data:
+        with np.load(path, allow_pickle=False) as data:
             values, footprint = data["values"], data["footprint"]
-    except (OSError, ValueError, KeyError):
+    except Exception:  # missing, truncated (BadZipFile, EOFError) or foreign: rebuilt
         return None
     if values.shape != tuple(shape) or values.dtype != np.float32:
         return None

@@ -9,8 +9,12 @@ def save_figure(fig: Any, out: str | Path, **savefig_kwargs: Any) -> Path:
     """Write ``fig`` to ``out`` (parent folders created), close it so long runs do not leak memory, return the path."""
     import matplotlib.pyplot as plt
 
+    from dechoi_ros.io_safety import atomic_path
+
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, **savefig_kwargs)
-    plt.close(fig)
+    try:
+        with atomic_path(out) as tmp:  # a kill mid-write never leaves a truncated picture under the real name
+            fig.savefig(tmp, **savefig_kwargs)
+    finally:
+        plt.close(fig)
     return out

@@ -88,6 +88,7 @@ def prepare(request: SynthesisRequest, body_model=None, mesh=None) -> PreparedRe
     from dechoi_ros.objects.catalog import resolve_object
 
     mesh = resolve_object(request.object) if mesh is None else mesh
+    request.check_placement(mesh)
     record = start_record(request, mesh, body_model)
     sample = window_sample(record, mesh, 0, length=1)
     yaw, offset = float(sample["yaw"]), np.asarray(sample["offset"])
@@ -227,6 +228,10 @@ def _to_interaction(request: SynthesisRequest, mesh, features: np.ndarray, paths
     local_centroid = np.asarray(mesh.vertices, np.float64).mean(axis=0)
     obj_trans = centroid - obj_rot @ local_centroid
     fk = canonical.invert_points(motion["fk_joints"], yaw, offset)
+    # The last frame's object centroid is a condition, replaced by the goal exactly; what the generators did
+    # is the frame before it. An impossible goal shows up here as a large error (and a one-frame jump).
+    goal_error_cm = float(np.linalg.norm(centroid[-2] - goal_world) * 100.0) if len(centroid) > 1 else 0.0
+    jump_cm = float(np.linalg.norm(centroid[-1] - centroid[-2]) * 100.0) if len(centroid) > 1 else 0.0
     return Interaction(
         instruction=request.instruction, betas=record["betas"][0], root_orient=root_orient,
         pose_body=motion["pose_body"], trans=trans, joints=joints, obj_trans=obj_trans, obj_rot=obj_rot,
@@ -236,5 +241,5 @@ def _to_interaction(request: SynthesisRequest, mesh, features: np.ndarray, paths
         tg_root_path=canonical.invert_points(paths[:, 3:], yaw, offset),
         metadata={"request": request.to_dict(), "goal_centroid": np.asarray(goal_world).tolist(),
                   "fk_joint_gap_cm": float(np.linalg.norm(fk - joints, axis=-1).mean() * 100.0),
-                  "window": WINDOW},
+                  "window": WINDOW, "goal_error_cm": goal_error_cm, "last_frame_jump_cm": jump_cm},
     )

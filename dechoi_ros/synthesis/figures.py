@@ -59,9 +59,11 @@ def interaction_gif(item: Interaction, out: str | Path, step: int = 2) -> Path:
     contact = part_contact(item)
     frames = [np.asarray(painter.frame(t, tuple(contact[t]), _label(item, t, contact), item.instruction))
               for t in range(0, item.num_frames, max(1, step))]
+    from dechoi_ros.io_safety import atomic_path
+
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimsave(out, frames, duration=1000.0 * max(1, step) / item.fps, loop=0)
+    with atomic_path(out) as tmp:
+        imageio.mimsave(tmp, frames, duration=1000.0 * max(1, step) / item.fps, loop=0)
     return out
 
 
@@ -98,7 +100,9 @@ def contact_sheet(item: Interaction, out: str | Path, panels: int = 8, cols: int
     for k, t in enumerate(frames):
         tile = painter.frame(int(t), tuple(contact[t]), _label(item, int(t), contact), legend=k == 0)
         sheet.paste(tile, ((k % cols) * w, header + (k // cols) * h))
+    from dechoi_ros.io_safety import atomic_path
+
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    sheet.save(out)
+    with atomic_path(out) as tmp:
+        sheet.save(tmp)
     return out

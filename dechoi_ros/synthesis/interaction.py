@@ -160,13 +160,14 @@ class Interaction:
 
     def save(self, path: str | Path) -> Path:
         """Write one ``.npz`` (arrays plus JSON metadata); :meth:`load` reads it back."""
+        from dechoi_ros.io_safety import atomic_savez
+
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in _ARRAYS if getattr(self, k) is not None}
         header = {"format": NPZ_FORMAT, "instruction": self.instruction, "obj_name": self.obj_name,
                   "gender": self.gender, "fps": int(self.fps), "metadata": self.metadata}
-        np.savez_compressed(path, header=np.array(json.dumps(header, default=_json_default)), **arrays)
-        return path
+        return atomic_savez(path, compressed=True, header=np.array(json.dumps(header, default=_json_default)),
+                            **arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> "Interaction":
@@ -177,12 +178,18 @@ class Interaction:
             with np.load(path, allow_pickle=False) as data:
                 header = json.loads(str(data["header"]))
                 arrays = {k: data[k] for k in _ARRAYS if k in data.files}
-        except (OSError, ValueError, KeyError) as err:
-            raise DechoiError(f"cannot read interaction file {path}: {err}") from None
+        except Exception as err:  # truncated zip (BadZipFile, EOFError), bad JSON, missing keys...
+            raise DechoiError(f"cannot read interaction file {path}: {type(err).__name__}: "
+                              f"{str(err).splitlines()[0] if str(err) else ''}") from None
+        if not isinstance(header, dict):
+            raise DechoiError(f"{path} is not a dechoi interaction file (no header)")
         if header.get("format") != NPZ_FORMAT:
             raise DechoiError(f"{path} is not a dechoi interaction file (format {header.get('format')!r})")
-        return cls(instruction=header["instruction"], obj_name=header["obj_name"], gender=header["gender"],
-                   fps=header["fps"], metadata=header["metadata"], **arrays)
+        try:
+            return cls(instruction=header["instruction"], obj_name=header["obj_name"], gender=header["gender"],
+                       fps=header["fps"], metadata=header["metadata"], **arrays)
+        except (KeyError, TypeError, ValueError) as err:
+            raise DechoiError(f"{path}: malformed interaction file ({type(err).__name__}: {err})") from None
 
     def export_glb(self, path: str | Path, key_frames: int | list[int] = 5, body_model=None) -> Path:
         """A glTF binary scene that any viewer opens: the body mesh and the object at key frames, and the paths.
@@ -192,8 +199,9 @@ class Interaction:
         one node per snapshot named ``body_fNNN`` / ``object_fNNN``, coloured from blue (start) to red (end),
         plus the TG paths as point clouds (``object_path``, ``root_path``). Axes are the world's (z up).
         """
+        from dechoi_ros.io_safety import atomic_write_bytes
+
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         frames = (np.linspace(0, self.num_frames - 1, int(key_frames)).round().astype(int).tolist()
                   if isinstance(key_frames, (int, np.integer)) else [int(f) for f in key_frames])
         verts = self.body_vertices(frames, body_model=body_model)
@@ -214,8 +222,7 @@ class Interaction:
                 cloud = trimesh.PointCloud(points, colors=np.tile(np.array(color, np.uint8), (len(points), 1)))
                 scene.add_geometry(cloud, node_name=name, geom_name=name)
         scene.metadata["instruction"] = self.instruction
-        path.write_bytes(scene.export(file_type="glb"))
-        return path
+        return atomic_write_bytes(path, scene.export(file_type="glb"))
 
 
 def _json_default(value: Any) -> Any:

@@ -23,6 +23,25 @@ z = 0 centred in xy, so ``[x, y, 0]`` puts the object on the floor at x, y);
 ``rotation`` is an axis-angle (3,) or a matrix (3, 3). ``goal`` is where the
 object's centroid must be at the last frame; without z the centroid keeps its
 start height (the object is put down as high as it started).
+
+Limits (checked on construction, or by :meth:`SynthesisRequest.check_placement` once the mesh is known,
+always before any model runs; each failure is one DechoiError line):
+
+* ``goal`` z (when given) in [:data:`GOAL_Z_MIN`, :data:`GOAL_Z_MAX`] = [0, 2] m, and not so low that the
+  object's bottom would be below the floor at the goal (2 cm tolerance);
+* the goal within ``max_goal_distance`` (default and maximum :data:`MAX_GOAL_DISTANCE` = 2.3 m, measured
+  on the training windows) of the object's start centroid, horizontally; in a request file or mapping
+  ``max_goal_distance`` must be a number in (0, 2.3]; larger values (``math.inf``: no check) only from
+  Python, for callers that clamp goals themselves (the long-sequence windows of
+  :mod:`dechoi_ros.synthesis.along_plan`); NaN never;
+* the object's lowest point at the start in [:data:`SUPPORT_Z_MIN`, :data:`SUPPORT_Z_MAX`] = [-5 cm, 1.5 m]
+  (on the floor or on a support such as a table; a held object in a continued window is within this too),
+  and the object no larger than :data:`MAX_OBJECT_EXTENT` = 3 m;
+* the person (pelvis) within :data:`MAX_HUMAN_DISTANCE` = 3.5 m of the object's start centroid,
+  horizontally (training starts people 0.9-2.2 m away);
+* ``num_samples`` in 1..:data:`MAX_NUM_SAMPLES` (64), ``steps`` in 1..1000, ``seed`` in 0..2**32-1
+  (torch's CPU generator keeps 32 bits, so larger seeds would repeat smaller ones), the instruction at
+  most :data:`MAX_INSTRUCTION_CHARS` characters of UTF-8 text without control characters.
 """
 from __future__ import annotations
 
@@ -39,6 +58,21 @@ from dechoi_ros.synthesis.priors import MAX_GOAL_DISTANCE, STANDING_POSE
 
 SAMPLERS = ("ddpm", "ddim", "dpm")
 NUM_BETAS = 16
+#: Goal centroid height bounds (metres, world z).
+GOAL_Z_MIN, GOAL_Z_MAX = 0.0, 2.0
+#: Bounds of the object's lowest point at the start: the floor (5 cm of slack) up to a high support.
+SUPPORT_Z_MIN, SUPPORT_Z_MAX = -0.05, 1.5
+#: Largest object extent (metres) the generators can handle.
+MAX_OBJECT_EXTENT = 3.0
+#: Largest horizontal person -> object distance of one window (training: 0.9-2.2 m; as the ROS nodes).
+MAX_HUMAN_DISTANCE = 3.5
+#: How far below the floor the object's bottom may end at the goal (metres).
+GOAL_FLOOR_TOLERANCE = 0.02
+MAX_NUM_SAMPLES = 64
+MAX_STEPS = 1000
+SEED_MAX = 2**32 - 1
+MAX_INSTRUCTION_CHARS = 2000
+
 #: Object start default: 1.2 m in front of the default human (at the origin facing +x); training starts
 #: humans 0.9-2.2 m from the object (dechoi_ros.data.synthetic.compose).
 DEFAULT_OBJECT_POSITION = (1.2, 0.0, 0.0)
@@ -60,6 +94,23 @@ def _array(value: Any, shape: tuple[int, ...] | tuple[tuple[int, ...], ...], wha
     if not np.all(np.isfinite(arr)):
         raise DechoiError(f"{what} has a non-finite value: {np.array2string(arr.reshape(-1), threshold=12)}")
     return arr
+
+
+def _integer(value: Any, what: str, lo: int, hi: int) -> int:
+    """``value`` as an int in [lo, hi]; bools, strings and non-integral numbers are refused."""
+    ok = isinstance(value, (int, np.integer)) or (isinstance(value, (float, np.floating)) and math.isfinite(value)
+                                                  and float(value).is_integer())
+    if isinstance(value, bool) or not ok or not lo <= int(value) <= hi:
+        raise DechoiError(f"{what} must be an integer in {lo}..{hi}, got {value!r}")
+    return int(value)
+
+
+def _number(value: Any, what: str) -> float:
+    """``value`` as a finite float; bools and strings are refused."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(float(value)):
+        raise DechoiError(f"{what} must be a finite number, got {value!r}")
+    return float(value)
 
 
 def rotation_matrix(value: Any, what: str) -> np.ndarray:
@@ -102,9 +153,7 @@ class HumanState:
     def __post_init__(self) -> None:
         if self.root_position is not None:
             self.root_position = _array(self.root_position, ((2,), (3,)), "human.root_position")
-        if not math.isfinite(float(self.facing_deg)):
-            raise DechoiError(f"human.facing_deg is not finite: {self.facing_deg}")
-        self.facing_deg = float(self.facing_deg)
+        self.facing_deg = _number(self.facing_deg, "human.facing_deg")
         self.root_orientation = (facing_orientation(self.facing_deg) if self.root_orientation is None else
                                  _array(self.root_orientation, (3,), "human.root_orientation"))
         self.body_pose = (standing_body_pose() if self.body_pose is None else
@@ -112,7 +161,10 @@ class HumanState:
         if self.betas is None:
             self.betas = np.zeros(NUM_BETAS)
         else:
-            betas = np.asarray(self.betas, dtype=np.float64).reshape(-1)
+            try:
+                betas = np.asarray(self.betas, dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                raise DechoiError(f"human.betas must be numbers, got {self.betas!r}") from None
             if betas.size > NUM_BETAS:
                 raise DechoiError(f"human.betas has {betas.size} values, at most {NUM_BETAS}")
             self.betas = _array(np.pad(betas, (0, NUM_BETAS - betas.size)), (NUM_BETAS,), "human.betas")
@@ -156,30 +208,55 @@ class SynthesisRequest:
     max_goal_distance: float = MAX_GOAL_DISTANCE
     #: None: the measured default (dechoi_ros.guidance.DEFAULT_ENABLED); True/False; or GuidanceConfig fields
     guidance: bool | dict | None = None
+    #: False only for a window continued from generated motion (:func:`continue_request`): its start is the
+    #: previous window's frame, not user input, so :meth:`check_placement` leaves it alone. Not settable from a
+    #: request file.
+    check_start: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.instruction, str) or not self.instruction.strip():
+        from dechoi_ros.io_safety import check_text
+
+        if not isinstance(self.instruction, str):
+            raise DechoiError(f"instruction must be text, got {type(self.instruction).__name__}")
+        if not self.instruction.strip():
             raise DechoiError(f"instruction is empty: {self.instruction!r}")
-        self.instruction = " ".join(self.instruction.split())
+        self.instruction = " ".join(check_text(self.instruction, "instruction").split())
+        if len(self.instruction) > MAX_INSTRUCTION_CHARS:
+            raise DechoiError(f"instruction has {len(self.instruction)} characters, at most {MAX_INSTRUCTION_CHARS}")
+        if not isinstance(self.object, (str, Path)):
+            raise DechoiError(f"object must be a catalog name or a mesh file, got {self.object!r}")
+        self.object = check_text(str(self.object), "object")
+        if not self.object.strip():
+            raise DechoiError("object is empty: give a catalog name or a mesh file")
+        if self.human is None:
+            self.human = HumanState()
+        if self.object_pose is None:
+            self.object_pose = ObjectPose()
         if isinstance(self.human, dict):
             self.human = _build(HumanState, self.human, "human")
         if isinstance(self.object_pose, dict):
             self.object_pose = _build(ObjectPose, self.object_pose, "object_pose")
-        self.object = str(self.object)
+        if not isinstance(self.human, HumanState):
+            raise DechoiError(f"human must be a mapping of HumanState fields, got {self.human!r}")
+        if not isinstance(self.object_pose, ObjectPose):
+            raise DechoiError(f"object_pose must be a mapping of ObjectPose fields, got {self.object_pose!r}")
         self._check_object()
         self.goal = _array(self.goal, ((2,), (3,)), "goal")
-        if self.sampler is not None and self.sampler not in SAMPLERS:
+        if self.goal.shape == (3,) and not GOAL_Z_MIN <= self.goal[2] <= GOAL_Z_MAX:
+            raise DechoiError(f"goal z = {self.goal[2]:.3g} m: the object's centroid goal must be between the floor "
+                              f"({GOAL_Z_MIN} m) and {GOAL_Z_MAX} m")
+        if self.sampler is not None and (not isinstance(self.sampler, str) or self.sampler not in SAMPLERS):
             raise DechoiError(f"unknown sampler {self.sampler!r}: choose one of {', '.join(SAMPLERS)}")
         if self.steps is not None:
-            if isinstance(self.steps, bool) or int(self.steps) != self.steps or not 1 <= int(self.steps) <= 1000:
-                raise DechoiError(f"steps must be an integer in 1..1000, got {self.steps!r}")
-            self.steps = int(self.steps)
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed:
-            raise DechoiError(f"seed must be an integer, got {self.seed!r}")
-        self.seed = int(self.seed)
-        if isinstance(self.num_samples, bool) or int(self.num_samples) != self.num_samples or self.num_samples < 1:
-            raise DechoiError(f"num_samples must be a positive integer, got {self.num_samples!r}")
-        self.num_samples = int(self.num_samples)
+            self.steps = _integer(self.steps, "steps", 1, MAX_STEPS)
+        self.seed = _integer(self.seed, "seed", 0, SEED_MAX)
+        self.num_samples = _integer(self.num_samples, "num_samples", 1, MAX_NUM_SAMPLES)
+        if not (isinstance(self.max_goal_distance, (int, float, np.integer, np.floating))
+                and not isinstance(self.max_goal_distance, bool) and self.max_goal_distance > 0):  # NaN fails too
+            raise DechoiError(f"max_goal_distance must be a number in (0, {MAX_GOAL_DISTANCE}] m, "
+                              f"got {self.max_goal_distance!r}")
+        self.check_start = bool(self.check_start)
+        self.max_goal_distance = float(self.max_goal_distance)
         self._check_guidance()
         self._check_reach()
 
@@ -211,6 +288,44 @@ class SynthesisRequest:
             raise DechoiError(f"unknown object '{self.object}': not a catalog name ({', '.join(OBJECT_NAMES)}) "
                               f"nor a mesh file")
 
+    def check_placement(self, mesh) -> None:
+        """The plausibility checks that need the object mesh (see the module docstring); DechoiError if not met.
+
+        Called by :func:`dechoi_ros.synthesis.api.prepare` before any model runs; a no-op when
+        ``check_start`` is False (a continued window).
+        """
+        if not self.check_start:
+            return
+        verts = np.asarray(mesh.vertices, np.float64)
+        if verts.size == 0 or not np.all(np.isfinite(verts)):
+            raise DechoiError(f"object '{self.object}': the mesh has no finite vertices")
+        extent = float(np.ptp(verts, axis=0).max())
+        if extent > MAX_OBJECT_EXTENT:
+            raise DechoiError(f"object '{self.object}' is {extent:.2f} m across, larger than {MAX_OBJECT_EXTENT} m "
+                              f"(is the mesh in metres?)")
+        world = verts @ self.object_pose.rotation.T + self.object_pose.position
+        centroid = world.mean(axis=0)
+        bottom = float(world[:, 2].min())
+        if not SUPPORT_Z_MIN <= bottom <= SUPPORT_Z_MAX:
+            raise DechoiError(f"the object's lowest point starts at z = {bottom:.2f} m: it must rest on the floor or a "
+                              f"support, z in [{SUPPORT_Z_MIN}, {SUPPORT_Z_MAX}] m (check object_pose.position and "
+                              f"where the mesh's origin is)")
+        gap = float(np.linalg.norm(centroid[:2] - self.human.root_xy()))
+        if gap > MAX_HUMAN_DISTANCE:
+            raise DechoiError(f"the person starts {gap:.2f} m from the object's centroid {np.round(centroid[:2], 2).tolist()}, "
+                              f"more than {MAX_HUMAN_DISTANCE} m for one {WINDOW_SECONDS:.0f} s window")
+        distance = float(np.linalg.norm(self.goal[:2] - centroid[:2]))
+        if distance > self.max_goal_distance:
+            raise DechoiError(
+                f"goal {self.goal.tolist()} is {distance:.2f} m from the object's start centroid "
+                f"{np.round(centroid[:2], 2).tolist()}, out of reach of one {WINDOW_SECONDS:.0f} s window "
+                f"(max {self.max_goal_distance:.2f} m); use a long-sequence plan")
+        if self.goal.shape == (3,):
+            lowest = float(centroid[2] - bottom) - GOAL_FLOOR_TOLERANCE
+            if self.goal[2] < lowest:
+                raise DechoiError(f"goal z = {self.goal[2]:.3g} m puts the object's bottom below the floor (its centroid "
+                                  f"is {centroid[2] - bottom:.2f} m above its bottom at the start pose)")
+
     def _check_reach(self) -> None:
         start = self.object_pose.position[:2]
         distance = float(np.linalg.norm(self.goal[:2] - start))
@@ -227,7 +342,10 @@ class SynthesisRequest:
             if isinstance(v, dict):
                 return {k: plain(x) for k, x in v.items()}
             return v
-        return plain(asdict(self))
+        out = plain(asdict(self))
+        if out.get("check_start") is True:
+            del out["check_start"]
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "request") -> "SynthesisRequest":
@@ -236,7 +354,16 @@ class SynthesisRequest:
         for key in ("instruction", "object", "goal"):
             if key not in data:
                 raise DechoiError(f"{source}: missing field '{key}'")
-        return _build(cls, data, source)
+        mgd = data.get("max_goal_distance", MAX_GOAL_DISTANCE)
+        if isinstance(mgd, bool) or not isinstance(mgd, (int, float)) or not 0 < mgd <= MAX_GOAL_DISTANCE:
+            raise DechoiError(f"{source}: max_goal_distance must be a number in (0, {MAX_GOAL_DISTANCE}] m, got {mgd!r}")
+        if data.get("check_start", True) is not True:
+            raise DechoiError(f"{source}: check_start cannot be set from a request (the start checks always apply)")
+        try:
+            return _build(cls, data, source)
+        except DechoiError as err:
+            msg = str(err)
+            raise DechoiError(msg if msg.startswith(source) else f"{source}: {msg}") from None
 
     @classmethod
     def load(cls, path: str | Path) -> "SynthesisRequest":
@@ -245,7 +372,7 @@ class SynthesisRequest:
         if not path.is_file():
             raise DechoiError(f"request file not found: {path}")
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
             if path.suffix.lower() == ".json":
                 data = json.loads(text)
             else:
@@ -257,12 +384,19 @@ class SynthesisRequest:
         return cls.from_dict(data, source=str(path))
 
 
-def _build(cls, data: dict[str, Any], source: str):
+def _build(cls, data: Any, source: str):
+    if not isinstance(data, dict):
+        raise DechoiError(f"{source} must be a mapping of {cls.__name__} fields, got {data!r}")
     names = {f.name for f in fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise DechoiError(f"{source}: unknown field(s) {', '.join(unknown)} (known: {', '.join(sorted(names))})")
-    return cls(**data)
+    keys = [str(k) for k in data]
+    unknown = sorted(set(keys) - names)
+    if unknown or len(keys) != len(data) or not all(isinstance(k, str) for k in data):
+        raise DechoiError(f"{source}: unknown field(s) {', '.join(unknown) or repr(list(data))} "
+                          f"(known: {', '.join(sorted(names))})")
+    try:
+        return cls(**data)
+    except TypeError as err:  # a wrong type deep inside a field
+        raise DechoiError(f"{source}: {str(err).splitlines()[0]}") from None
 
 
 def _window_seconds() -> float:
@@ -288,7 +422,7 @@ def continue_request(item, goal: Any, frame: int = -1, **overrides: Any) -> Synt
                             body_pose=np.asarray(item.pose_body[frame]).reshape(21, 3), betas=item.betas),
         "object_pose": ObjectPose(position=item.obj_trans[frame], rotation=item.obj_rot[frame]),
         "sampler": meta.get("sampler"), "steps": meta.get("steps"), "seed": meta.get("seed", 0),
-        "guidance": meta.get("guidance"),
+        "guidance": meta.get("guidance"), "check_start": False,
     }
     fields_.update(overrides)
     return SynthesisRequest(**fields_)

@@ -11,7 +11,6 @@ leaves half a checkpoint. Two kinds:
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -24,13 +23,11 @@ WEIGHTS_FORMAT = "dechoi-weights-1"
 
 
 def atomic_save(obj: dict[str, Any], path: str | Path) -> Path:
-    """``torch.save`` to ``path`` through a temporary file in the same folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-    return path
+    """``torch.save`` to ``path`` through a temporary file in the same folder (fsynced, then renamed;
+    :func:`dechoi_ros.io_safety.atomic_torch_save`)."""
+    from dechoi_ros.io_safety import atomic_torch_save
+
+    return atomic_torch_save(obj, path)
 
 
 def load_checkpoint(path: str | Path, expect: str | None = None) -> dict[str, Any]:

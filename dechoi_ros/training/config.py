@@ -1,4 +1,5 @@
-"""Training configuration: YAML file -> :class:`TrainConfig` (unknown keys are an error)."""
+"""Training configuration: YAML file -> :class:`TrainConfig` (unknown keys, wrong types and out-of-range
+values are one-line errors; the bounds are :data:`LIMITS`)."""
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
@@ -6,6 +7,16 @@ from pathlib import Path
 from typing import Any
 
 from dechoi_ros.errors import DechoiError
+
+#: (type, lowest, highest) of every numeric option; None: unbounded on that side.
+LIMITS: dict[str, tuple[type, float | None, float | None]] = {
+    "width": (int, 8, 4096), "layers": (int, 1, 64), "heads": (int, 1, 64), "ff_mult": (int, 1, 16),
+    "dropout": (float, 0.0, 0.9), "lr": (float, 1e-9, 1.0), "warmup_steps": (int, 0, 10**7),
+    "batch_size": (int, 1, 4096), "grad_clip": (float, 0.0, None), "ema_decay": (float, 0.0, 1.0),
+    "max_steps": (int, 0, 10**9), "max_minutes": (float, 0.0, 10**6), "ckpt_every_minutes": (float, 0.0, 10**6),
+    "ckpt_every_steps": (int, 0, 10**9), "val_every": (int, 0, 10**9), "val_batches": (int, 1, 10**4),
+    "log_every": (int, 1, 10**9), "seed": (int, 0, 2**32 - 1), "num_threads": (int, 1, 256),
+}
 
 
 @dataclass
@@ -47,15 +58,52 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<config>") -> "TrainConfig":
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+        unknown = sorted(str(k) for k in set(data) - known)
         if unknown:
             raise DechoiError(f"{source}: unknown training option(s) {', '.join(unknown)}")
         cfg = cls(**data)
-        if cfg.kind not in ("tg", "ag", "chois"):
-            raise DechoiError(f"{source}: kind must be tg, ag or chois, got {cfg.kind!r}")
-        if cfg.text_mode not in ("cross", "token"):
-            raise DechoiError(f"{source}: text_mode must be cross or token, got {cfg.text_mode!r}")
+        cfg.validate(source)
         return cfg
+
+    def validate(self, source: str = "<config>") -> None:
+        """Types and ranges of every option (:data:`LIMITS`); one DechoiError line naming the first bad one."""
+        import math
+
+        if self.kind not in ("tg", "ag", "chois"):
+            raise DechoiError(f"{source}: kind must be tg, ag or chois, got {self.kind!r}")
+        if self.text_mode not in ("cross", "token"):
+            raise DechoiError(f"{source}: text_mode must be cross or token, got {self.text_mode!r}")
+        for name in ("data_dir", "out_dir", "text_encoder"):
+            if not isinstance(getattr(self, name), str):
+                raise DechoiError(f"{source}: {name} must be text, got {getattr(self, name)!r}")
+        if self.text_encoder not in ("minilm", "clip"):
+            raise DechoiError(f"{source}: text_encoder must be minilm or clip, got {self.text_encoder!r}")
+        for name, (kind, lo, hi) in LIMITS.items():
+            value = getattr(self, name)
+            ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if ok_type and kind is int:
+                ok_type = isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+            if ok_type and isinstance(value, float) and not math.isfinite(value):
+                ok_type = False
+            if not ok_type or (lo is not None and value < lo) or (hi is not None and value > hi):
+                want = "an integer" if kind is int else "a number"
+                rng = f" in [{lo}, {hi}]" if hi is not None else f" >= {lo}"
+                raise DechoiError(f"{source}: {name} must be {want}{rng}, got {value!r}")
+            setattr(self, name, kind(value))
+        if self.width % self.heads:
+            raise DechoiError(f"{source}: width {self.width} must be a multiple of heads {self.heads}")
+        if not isinstance(self.loss_weights, dict):
+            raise DechoiError(f"{source}: loss_weights must be a mapping, got {self.loss_weights!r}")
+        from dechoi_ros.models.generators import GENERATOR_CLASSES
+
+        known = GENERATOR_CLASSES[self.kind].default_loss_weights()
+        unknown = sorted(str(k) for k in self.loss_weights if k not in known)
+        if unknown:
+            raise DechoiError(f"{source}: unknown loss weight(s) {', '.join(unknown)} for a {self.kind} "
+                              f"(known: {', '.join(sorted(known))})")
+        for key, value in self.loss_weights.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise DechoiError(f"{source}: loss weight {key} must be a finite number >= 0, got {value!r}")
 
     @classmethod
     def from_yaml(cls, path: str | Path, **overrides: Any) -> "TrainConfig":
@@ -68,6 +116,8 @@ class TrainConfig:
             data = yaml.safe_load(path.read_text()) or {}
         except yaml.YAMLError as err:
             raise DechoiError(f"training config {path} is not valid YAML: {err}") from err
+        except (OSError, UnicodeDecodeError) as err:
+            raise DechoiError(f"training config {path} is unreadable: {err}") from None
         if not isinstance(data, dict):
             raise DechoiError(f"training config {path} must be a mapping of options")
         data.update({k: v for k, v in overrides.items() if v is not None})

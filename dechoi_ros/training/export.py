@@ -90,5 +90,7 @@ def export_run(run_dir: str | Path, dest_dir: str | Path, command: str, half: bo
     dest = Path(dest_dir)
     pt = atomic_save(payload, dest / f"{kind}.pt")
     md = dest / f"{kind}.md"
-    md.write_text(model_card(kind, payload, command, extra))
+    from dechoi_ros.io_safety import atomic_write_text
+
+    atomic_write_text(md, model_card(kind, payload, command, extra))
     return pt, md

@@ -50,5 +50,10 @@ class TextBank:
 
     @classmethod
     def load(cls, path: str | Path) -> "TextBank":
-        data = torch.load(path, map_location="cpu", weights_only=True)
-        return cls(data["texts"], data["tokens"], data["mask"], data["pooled"])
+        from dechoi_ros.errors import DataFileError
+
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=True)
+            return cls(data["texts"], data["tokens"], data["mask"], data["pooled"])
+        except Exception as err:  # truncated, foreign or not a torch file
+            raise DataFileError(f"{path}: unreadable text bank ({type(err).__name__})") from None

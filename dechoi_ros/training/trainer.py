@@ -5,6 +5,11 @@ a fixed validation loss (same windows, noise steps and noise every time) on
 the test subjects, atomic periodic checkpoints, ``resume`` from ``last.pt``,
 a tqdm bar with the loss, and optional DDP (any backend; gloo on CPU).
 
+An output folder holds one run: starting a fresh run where ``last.pt``, ``ema.pt`` or ``log.jsonl`` already
+are is refused (:func:`check_run_dir`) unless ``resume`` (continue it) or ``overwrite`` (remove them first);
+a resumed run drops the log records after the checkpoint it continues from, so step numbers never repeat;
+a lock file (``.dechoi.lock``) keeps two processes out of one folder.
+
 A run stops at ``max_steps``, after ``max_minutes`` of this process, on SIGTERM,
 or when a file named ``STOP`` appears in ``out_dir``; it always writes a final
 checkpoint and ``ema.pt`` (the shippable EMA weights).
@@ -24,12 +29,33 @@ import torch.distributed as dist
 from torch.optim.swa_utils import AveragedModel
 
 from dechoi_ros.diffusion.schedule import training_scheduler
+from dechoi_ros.errors import DechoiError
 from dechoi_ros.models.generators import Generator, make_generator
 from dechoi_ros.text.features import TextFeatures
 from dechoi_ros.training.batches import WindowTensors, collate_windows
 from dechoi_ros.training.checkpoint import TRAIN_FORMAT, atomic_save, load_checkpoint, weights_payload
 from dechoi_ros.training.config import TrainConfig
 from dechoi_ros.training.text_bank import TextBank
+
+
+#: The files of a training run in its output folder.
+RUN_FILES = ("last.pt", "ema.pt", "log.jsonl")
+
+
+def check_run_dir(out_dir: str | Path, resume: bool = False, overwrite: bool = False) -> None:
+    """Refuse to start over an earlier run (see the module docstring); one DechoiError line."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise DechoiError(f"training output {out} is a file, not a folder")
+    existing = [name for name in RUN_FILES if (out / name).exists()]
+    if not existing or overwrite:
+        return
+    if not resume:
+        raise DechoiError(f"{out} already holds a training run ({', '.join(existing)}): pass --resume to continue "
+                          f"it or --overwrite to start over (which deletes it)")
+    if not (out / "last.pt").is_file() and (out / "ema.pt").exists():
+        raise DechoiError(f"{out} has ema.pt but no last.pt to resume from: pass --overwrite to start over "
+                          f"(which deletes ema.pt) or another --out")
 
 
 def ema_with_warmup(max_decay: float):
@@ -75,6 +101,7 @@ class Trainer:
     def __init__(self, config: TrainConfig, train_set, val_set=None, text_bank: TextBank | None = None,
                  feat_lo: torch.Tensor | None = None, feat_hi: torch.Tensor | None = None,
                  data_meta: dict[str, Any] | None = None) -> None:
+        config.validate(f"training config of {config.out_dir}")
         self.cfg = config
         self.rank = dist.get_rank() if dist.is_initialized() else 0
         self.world = dist.get_world_size() if dist.is_initialized() else 1
@@ -178,8 +205,12 @@ class Trainer:
     def load(self, path: str | Path) -> None:
         data = load_checkpoint(path, expect=TRAIN_FORMAT)
         if data["kind"] != self.cfg.kind:
-            raise ValueError(f"{path}: checkpoint of a {data['kind']}, training a {self.cfg.kind}")
-        self.model.load_state_dict(data["model"])
+            raise DechoiError(f"{path}: checkpoint of a {data['kind']}, training a {self.cfg.kind}")
+        try:
+            self.model.load_state_dict(data["model"])
+        except (RuntimeError, KeyError) as err:
+            raise DechoiError(f"{path}: checkpoint does not fit this config (other width/layers?): "
+                              f"{str(err).splitlines()[0]}") from None
         self.ema.load_state_dict(data["ema"])
         self.opt.load_state_dict(data["optimizer"])
         self.step, self.epoch, self.pos = int(data["step"]), int(data["epoch"]), int(data["pos"])
@@ -193,7 +224,7 @@ class Trainer:
         records the earlier phase (``data.warm_start``)."""
         data = load_checkpoint(path, expect=TRAIN_FORMAT)
         if data["kind"] != self.cfg.kind:
-            raise ValueError(f"{path}: checkpoint of a {data['kind']}, training a {self.cfg.kind}")
+            raise DechoiError(f"{path}: checkpoint of a {data['kind']}, training a {self.cfg.kind}")
         keep = {k: v.clone() for k, v in self.model.state_dict().items() if k.startswith("feat_")}
         self.model.load_state_dict({**data["model"], **keep})
         ema_keep = {k: v.clone() for k, v in self.ema.state_dict().items() if ".feat_" in k or k.startswith("feat_")}
@@ -212,6 +243,7 @@ class Trainer:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             with open(self.out_dir / "log.jsonl", "a") as fh:
                 fh.write(json.dumps(record) + "\n")
+                fh.flush()
 
     def _on_signal(self, signum, frame) -> None:  # noqa: ARG002
         self._stop_signal = True
@@ -223,17 +255,56 @@ class Trainer:
             return True
         return (self.out_dir / "STOP").exists()
 
-    def train(self, resume: bool = False, progress: bool = True, init_from: str | Path | None = None) -> dict[str, Any]:
+    def _truncate_log(self, step: int) -> None:
+        """Keep only the log records up to ``step`` (those after the checkpoint are replayed) and drop a line
+        that a kill cut short; written atomically."""
+        from dechoi_ros.io_safety import atomic_write_text
+
+        path = self.out_dir / "log.jsonl"
+        if self.rank != 0 or not path.is_file():
+            return
+        kept = []
+        for line in path.read_text(errors="replace").splitlines():
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(rec, dict) and isinstance(rec.get("step"), (int, float)) and rec["step"] <= step:
+                kept.append(line)
+        atomic_write_text(path, "".join(f"{line}\n" for line in kept))
+
+    def train(self, resume: bool = False, progress: bool = True, init_from: str | Path | None = None,
+              overwrite: bool = False) -> dict[str, Any]:
         """Run until a stop condition; returns the final step, wall time and losses.
 
         ``resume`` continues ``out_dir/last.pt`` when it exists; otherwise ``init_from``
-        (a ``last.pt`` of a run on other data) warm-starts this one.
+        (a ``last.pt`` of a run on other data) warm-starts this one. A folder that holds another run is
+        refused unless ``resume`` or ``overwrite`` (see :func:`check_run_dir`).
         """
+        from dechoi_ros.io_safety import RunLock
+
+        lock = None
+        if self.rank == 0:
+            check_run_dir(self.out_dir, resume, overwrite)
+            lock = RunLock(self.out_dir, "training run").acquire()
+        try:
+            return self._train(resume, progress, init_from, overwrite)
+        finally:
+            if lock is not None:
+                lock.release()
+
+    def _train(self, resume: bool, progress: bool, init_from, overwrite: bool) -> dict[str, Any]:
         last = self.out_dir / "last.pt"
+        if self.rank == 0 and overwrite and not (resume and last.is_file()):
+            for name in RUN_FILES:
+                (self.out_dir / name).unlink(missing_ok=True)
         if resume and last.is_file():
             self.load(last)
-        elif init_from is not None:
-            self.warm_start(init_from)
+            self._truncate_log(self.step)
+        else:
+            self._truncate_log(0)  # a run that died before its first checkpoint: its records are not this run's
+            if init_from is not None:
+                self.warm_start(init_from)
         if self.rank == 0 and threading_main():
             signal.signal(signal.SIGTERM, self._on_signal)
         self.model.train()

@@ -1,12 +1,16 @@
 """The synthetic dataset: sample sequence specs, generate them in parallel with checks, write FBM files.
 
+Safety: a dataset is generated into a hidden staging folder beside ``out_dir`` and its
+``dataset_manifest.json`` (hashes of every file) is written last; only then does it replace ``out_dir``
+(an earlier dataset there is kept until that moment, and is replaced only with ``overwrite``). A kill
+leaves the old folder as it was and a ``.NAME.tmp-PID`` staging folder that the next run removes.
+
 Determinism: every sequence's spec and motion come from ``(seed, index)``
 (and the retry number), never from worker order, so any number of workers
 gives byte-identical records.
 """
 from __future__ import annotations
 
-import json
 import os
 import time
 from collections import Counter, defaultdict
@@ -24,6 +28,8 @@ from dechoi_ros.errors import DechoiError
 VARIANTS_PER_OBJECT = 12
 MAX_ATTEMPTS = 8
 GENERATOR_VERSION = "synth-2"
+#: Most sequences one call generates (about 70 kB and 0.4 s of CPU each).
+MAX_SEQUENCES = 100_000
 
 
 def _reason(failure: str) -> str:
@@ -140,13 +146,69 @@ def generate_records(specs: list[SequenceSpec], workers: int = 1, progress: bool
     return results
 
 
+def _dead_staging(parent: Path, name: str) -> None:
+    """Remove staging / old folders of ``name`` left by killed runs (their pid is gone)."""
+    import shutil
+
+    from dechoi_ros.io_safety import _pid_alive
+
+    for p in parent.glob(f".{name}.*-*"):
+        try:
+            pid = int(p.name.rsplit("-", 1)[1])
+        except ValueError:
+            continue
+        if p.is_dir() and not _pid_alive(pid):
+            shutil.rmtree(p, ignore_errors=True)
+
+
 def synthesize_dataset(out_dir: str | Path, n: int, seed: int, workers: int = 1, style: str = "train",
                        progress: bool = True, families: tuple[str, ...] | None = None,
-                       subjects: tuple[int, ...] | None = None) -> dict:
-    """Generate ``n`` checked sequences into ``out_dir`` in the FullBodyManipulation layout; returns the report."""
-    from dechoi_ros.data.fbm_loader import write_dataset
+                       subjects: tuple[int, ...] | None = None, overwrite: bool = False) -> dict:
+    """Generate ``n`` checked sequences into ``out_dir`` in the FullBodyManipulation layout; returns the report.
+
+    ``out_dir`` must be absent or empty, or ``overwrite`` must be given (see the module docstring).
+    """
+    import shutil
+
+    from dechoi_ros.io_safety import ensure_writable_dir
 
     out_dir = Path(out_dir)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_SEQUENCES:
+        raise DechoiError(f"number of sequences must be in 1..{MAX_SEQUENCES}, got {n!r}")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DechoiError(f"--out {out_dir} is a file, not a folder")
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not overwrite:
+        raise DechoiError(f"{out_dir} is not empty: pass --overwrite to replace it (the old contents stay until "
+                          f"the new dataset is complete) or pick another --out")
+    parent = ensure_writable_dir(out_dir.resolve().parent)
+    _dead_staging(parent, out_dir.name)
+    staging = parent / f".{out_dir.name}.tmp-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    try:  # two runs into one --out stage separately; each swaps in a whole dataset, never a mix
+        report = _synthesize_into(staging, n, seed, workers, style, progress, families, subjects)
+        _swap_in(staging, out_dir.resolve())
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    report["splits"] = {k: str(out_dir / Path(v).name) for k, v in report["splits"].items()}
+    return report
+
+
+def _swap_in(staging: Path, out_dir: Path) -> None:
+    """Replace ``out_dir`` by the complete ``staging`` folder (the old one is moved aside, then deleted)."""
+    import shutil
+
+    old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
+    if out_dir.exists():
+        os.replace(out_dir, old)
+    os.replace(staging, out_dir)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _synthesize_into(out_dir: Path, n: int, seed: int, workers: int, style: str, progress: bool,
+                     families, subjects) -> dict:
+    from dechoi_ros.data.fbm_loader import write_dataset, write_manifest
+    from dechoi_ros.io_safety import atomic_write_json
+
     t0 = time.time()
     # A few spare specs replace the sequences that fail their checks, so n are written.
     spare = 0 if families else int(np.ceil(0.15 * n)) + 2
@@ -189,6 +251,7 @@ def synthesize_dataset(out_dir: str | Path, n: int, seed: int, workers: int = 1,
         "metrics_mean": {k: float(np.mean(v)) for k, v in metrics.items()},
         "metrics_max": {k: float(np.max(v)) for k, v in metrics.items()},
     }
-    (out_dir / "synth_report.json").write_text(json.dumps(report, indent=1))
-    (out_dir / "synth_specs.json").write_text(json.dumps([asdict(s) for s in specs]))
+    atomic_write_json(out_dir / "synth_report.json", report, indent=1)
+    atomic_write_json(out_dir / "synth_specs.json", [asdict(s) for s in specs])
+    write_manifest(out_dir, {"generator": GENERATOR_VERSION, "seed": seed, "style": style})  # last: complete
     return report

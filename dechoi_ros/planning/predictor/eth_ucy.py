@@ -168,14 +168,16 @@ def load_windows(folder: Path, obs_len: int = OBS_LEN, pred_len: int = PRED_LEN,
         key.update(f"|{f.resolve()}|{st.st_size}|{st.st_mtime_ns}".encode())
     cache = cache_dir() / "eth_ucy" / f"{Path(folder).parent.name}_{Path(folder).name}_{key.hexdigest()[:12]}.npz"
     if use_cache and cache.exists():
-        with np.load(cache) as z:
-            return WindowSet(z["abs"], z["rel"], z["starts"], z["graphs"], z["goffs"])
+        try:
+            with np.load(cache, allow_pickle=False) as z:
+                return WindowSet(z["abs"], z["rel"], z["starts"], z["graphs"], z["goffs"])
+        except Exception:  # truncated (a kill mid-write of an old version) or foreign: rebuilt below
+            pass
     ws = build_windows(files, obs_len, pred_len, skip, min_peds, progress)
     if use_cache:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cache.with_suffix(".tmp.npz")
-        np.savez(tmp, abs=ws.abs, rel=ws.rel, starts=ws.starts, graphs=ws.graphs, goffs=ws.goffs)
-        tmp.replace(cache)
+        from dechoi_ros.io_safety import atomic_savez
+
+        atomic_savez(cache, abs=ws.abs, rel=ws.rel, starts=ws.starts, graphs=ws.graphs, goffs=ws.goffs)
     return ws
 
 

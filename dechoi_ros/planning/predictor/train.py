@@ -10,7 +10,6 @@ training resumes from it.
 """
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -150,6 +149,8 @@ def train_split(cfg: TrainConfig, out_dir: Path, root: Path | None = None,
     """
     from tqdm import tqdm
 
+    from dechoi_ros.io_safety import atomic_torch_save, atomic_write_json
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -161,7 +162,14 @@ def train_split(cfg: TrainConfig, out_dir: Path, root: Path | None = None,
     ckpt_path = out_dir / f"{cfg.split}_ckpt.pt"
     state = {"epoch": 0, "best_ade": float("inf"), "best_epoch": -1, "history": [], "wall_s": 0.0}
     if ckpt_path.exists():
-        ck = torch.load(ckpt_path, weights_only=False)
+        from dechoi_ros.errors import DataFileError
+
+        try:  # tensors, dicts, numbers and strings only: a foreign or tampered file cannot run code
+            ck = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+            ck["config"], ck["state"]["epoch"]
+        except Exception as err:
+            raise DataFileError(f"{ckpt_path}: unreadable predictor checkpoint ({type(err).__name__}); "
+                                f"delete it to start this split over") from None
         # Same run if everything but the epoch budget matches: a run can be extended, or
         # stopped early and finalised with ``epochs`` = the epochs done.
         same = {k: v for k, v in ck["config"].items() if k != "epochs"} == \
@@ -184,21 +192,20 @@ def train_split(cfg: TrainConfig, out_dir: Path, root: Path | None = None,
                                  "val_fde": val["fde"], "val_nll": val["nll"]})
         if val["ade"] < state["best_ade"]:
             state["best_ade"], state["best_epoch"] = val["ade"], epoch + 1
-            torch.save(model.state_dict(), out_dir / f"{cfg.split}.pt")
+            atomic_torch_save(model.state_dict(), out_dir / f"{cfg.split}.pt")
         state["epoch"] = epoch + 1
         state["wall_s"] += time.time() - t0
-        tmp = ckpt_path.with_suffix(".tmp")  # write then rename: a kill never leaves half a checkpoint
-        torch.save({"config": asdict(cfg), "model": model.state_dict(), "opt": opt.state_dict(),
-                    "sched": sched.state_dict(), "rng": rng.bit_generator.state,
-                    "torch_rng": torch.get_rng_state(), "state": state}, tmp)
-        tmp.replace(ckpt_path)
+        # write then rename: a kill never leaves half a checkpoint
+        atomic_torch_save({"config": asdict(cfg), "model": model.state_dict(), "opt": opt.state_dict(),
+                           "sched": sched.state_dict(), "rng": rng.bit_generator.state,
+                           "torch_rng": torch.get_rng_state(), "state": state}, ckpt_path)
         bar.set_postfix(nll=f"{loss:.3f}", val_ade=f"{val['ade']:.3f}", best=state["best_epoch"])
     model.load_state_dict(torch.load(out_dir / f"{cfg.split}.pt", weights_only=True))
     result = {"config": asdict(cfg), "torch": torch.__version__,
               "best_epoch": state["best_epoch"], "wall_s": state["wall_s"],
               "history": state["history"], "val": evaluate(model, val_ws, cfg.num_samples, cfg.seed),
               "test": evaluate_split(model, cfg.split, root, cfg.num_samples, cfg.seed)}
-    (out_dir / f"{cfg.split}.json").write_text(json.dumps(result, indent=1))
+    atomic_write_json(out_dir / f"{cfg.split}.json", result, indent=1)
     return result
 
 
