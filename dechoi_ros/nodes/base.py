@@ -18,6 +18,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
 
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.nodes import qos
@@ -60,6 +61,8 @@ class DechoiNode(Node):
             self.health.count(f"received/{topic}")
             try:
                 msg = deserialize_message(raw, msg_type)
+                if msg_type is String:
+                    _check_utf8(raw, msg)
             except Exception as err:  # e.g. a string that is not UTF-8
                 self.health.reject(topic, f"cannot decode {msg_type.__name__}: {type(err).__name__}: {err}")
                 return
@@ -90,8 +93,35 @@ class DechoiNode(Node):
             self.worker.shutdown()
 
 
+def _check_utf8(raw: bytes, msg: String) -> None:
+    """Raise UnicodeDecodeError when a serialized std_msgs/String is not UTF-8.
+
+    rclpy decodes such a string with replacement characters instead of failing, so a
+    corrupted instruction would pass as text; the CDR payload (4-byte encapsulation, uint32
+    length with the NUL, bytes) is decoded strictly whenever the result has a U+FFFD.
+    """
+    if "\ufffd" not in msg.data:
+        return
+    order = "little" if raw[1] & 1 else "big"
+    n = int.from_bytes(raw[4:8], order)
+    bytes(raw[8:8 + n]).rstrip(b"\0").decode("utf-8")
+
+
 def now_seconds(node: Node) -> float:
     return node.get_clock().now().nanoseconds * 1e-9
+
+
+#: A stamp this far ahead of a node's clock is refused: accepted, it would make every later message look
+#: out of order (a goal, a PoseArray) until the clock caught up.
+MAX_FUTURE_S = 10.0
+
+
+def check_not_future(node: Node, stamp_s: float, what: str) -> None:
+    """DechoiError when ``stamp_s`` is more than MAX_FUTURE_S ahead of the node's clock (skipped while it reads 0)."""
+    now = now_seconds(node)
+    if now > 0 and stamp_s - now > MAX_FUTURE_S:
+        raise DechoiError(f"{what} stamp is {stamp_s - now:.3g} s ahead of this node's clock (at most "
+                          f"{MAX_FUTURE_S:g} s): a wrong clock would hold every later one as out of order")
 
 
 def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | None = None,

@@ -5,6 +5,12 @@ rejected (by reason class) and dropped (superseded under load), the last
 latency, and a status level (OK; WARN after a recent rejection or failure;
 ERROR while a model failed to load). It publishes once a second and after
 every served request, so a supervisor sees a node stall or refuse input.
+
+Each refusal is logged on one line, up to ``LOG_BURST`` lines a topic per
+``LOG_WINDOW_S``; beyond that (a flood of bad input) refusals are only
+counted and summed up in one line a window, because an rclpy log call costs
+milliseconds (it inspects the caller's source) and a flood would otherwise
+starve the node's executor.
 """
 from __future__ import annotations
 
@@ -18,6 +24,9 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 #: A rejection or failure keeps the status at WARN this long.
 WARN_HOLD_S = 5.0
 MAX_LOG_CHARS = 240
+#: At most this many rejection lines a topic per window; the rest are counted and summed up in one line.
+LOG_BURST = 10
+LOG_WINDOW_S = 1.0
 
 
 class NodeHealth:
@@ -33,6 +42,7 @@ class NodeHealth:
         self.fatal = ""
         self._last_problem = -1e9
         self._extra: dict[str, str] = {}
+        self._log_windows: dict[str, list] = {}  # topic -> [start, lines logged, refusals not logged, last one]
         self._lock = threading.Lock()
         self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._timer = node.create_timer(period_s, self.publish)
@@ -50,12 +60,33 @@ class NodeHealth:
     def reject(self, topic: str, reason: str) -> None:
         """Count a refused input and log one line naming the topic and the reason."""
         line = " ".join(str(reason).split())[:MAX_LOG_CHARS]
+        now = time.monotonic()
         with self._lock:
             self.counts["rejected"] += 1
             self.rejected[topic] += 1
             self.last_reason = f"{topic}: {line}"
-            self._last_problem = time.monotonic()
-        self.node.get_logger().warning(f"rejected {topic}: {line}")
+            self._last_problem = now
+            summary = self._roll_window(topic, now)
+            window = self._log_windows[topic]
+            log = window[1] < LOG_BURST
+            window[1 if log else 2] += 1
+            if not log:
+                window[3] = line
+        if summary:
+            self.node.get_logger().warning(summary)
+        if log:
+            self.node.get_logger().warning(f"rejected {topic}: {line}")
+
+    def _roll_window(self, topic: str, now: float) -> str:
+        """Start a new log window for ``topic`` when the last one ended; the summary line it owes, or ''."""
+        window = self._log_windows.get(topic)
+        if window is not None and now - window[0] < LOG_WINDOW_S:
+            return ""
+        self._log_windows[topic] = [now, 0, 0, ""]
+        if window is None or not window[2]:
+            return ""
+        return (f"{window[2]} more {topic} messages rejected in {now - window[0]:.1f} s, not logged one by one "
+                f"(last: {window[3]})")
 
     def failure(self, what: str, reason: str) -> None:
         line = " ".join(str(reason).split())[:MAX_LOG_CHARS]
@@ -87,6 +118,12 @@ class NodeHealth:
                                 values=[KeyValue(key=k, value=v) for k, v in values.items()])
 
     def publish(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            summaries = [self._roll_window(t, now) for t, w in list(self._log_windows.items())
+                         if w[2] and now - w[0] >= LOG_WINDOW_S]
+        for line in summaries:
+            self.node.get_logger().warning(line)
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.status = [self.status()]

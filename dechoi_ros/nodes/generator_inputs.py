@@ -21,6 +21,7 @@ from shape_msgs.msg import Mesh
 from std_msgs.msg import Header, String
 
 from dechoi_ros.errors import DechoiError, MessageError
+from dechoi_ros.nodes.base import check_not_future
 from dechoi_ros.nodes.conditions import Conditions, build_request, clean_instruction, mesh_file_for
 from dechoi_ros.nodes.params import ParamSpec
 from msg_adapters.joints import joint_state_to_axis_angles
@@ -124,6 +125,7 @@ class GeneratorInputs:
         key = stamp_key(msg.header)
         now = self.get_clock().now().nanoseconds * 1e-9
         if key != (0, 0):
+            check_not_future(self, time_to_seconds(msg.header.stamp), "goal")
             if self.last_goal_key is not None and key < self.last_goal_key:
                 raise DechoiError(f"goal stamp {key[0]}.{key[1]:09d} is older than the previous goal's: out of order")
             age = now - time_to_seconds(msg.header.stamp)

@@ -20,7 +20,7 @@ from geometry_msgs.msg import PoseArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.nodes.base import DechoiNode, node_main
+from dechoi_ros.nodes.base import DechoiNode, check_not_future, node_main
 from dechoi_ros.nodes.params import ParamSpec
 from msg_adapters.multidof import predictions_to_multidof
 from msg_adapters.poses import pose_array_to_array
@@ -69,6 +69,7 @@ class ObstaclePredictorNode(DechoiNode):
         t = time_to_seconds(msg.header.stamp)
         if t == 0.0:
             t = self.get_clock().now().nanoseconds * 1e-9
+        check_not_future(self, t, "PoseArray")
         self.tracker.update(t, poses[:, :2])  # raises on out-of-order stamps
         ids, histories = self.tracker.histories(t)
         header = (seconds_to_time(t), msg.header.frame_id or self.params.frame_id)

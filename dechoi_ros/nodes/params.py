@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,10 @@ def declare(node, specs: Sequence[ParamSpec], on_change: Callable[[str, Any], No
     by_name = {s.name: s for s in specs}
     values: dict[str, Any] = {}
     for spec in specs:
-        param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        try:
+            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        except ParameterException as err:  # rclpy's own range / type check of the descriptor came first
+            raise ValueError(f"parameter {spec.name}: {' '.join(str(err).split())}") from None
         value = param.value
         reason = spec.reason(value)
         if reason is not None:

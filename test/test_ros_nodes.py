@@ -1,0 +1,273 @@
+"""The dechoi nodes spun for real (rclpy, one private context): a good request, the predictor, DynaPlan, signals."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Pose, PoseArray
+from nav_msgs.msg import Path
+from rclpy.node import Node
+
+import ros_support as rs
+from dechoi_ros.nodes import qos
+from dechoi_ros.settings import REPO_DIR
+from msg_adapters.multidof import multidof_to_predictions, predictions_to_multidof
+from msg_adapters.stamps import stamp_key
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def graph():
+    with rs.ros_graph() as g:
+        yield g
+
+
+@pytest.fixture(scope="module")
+def generators(graph):
+    from dechoi_ros.nodes.action_generator import ActionGeneratorNode
+    from dechoi_ros.nodes.trajectory_generator import TrajectoryGeneratorNode
+
+    tg = graph.add(TrajectoryGeneratorNode, rs.param("warmup", False))
+    ag = graph.add(ActionGeneratorNode, rs.param("warmup", False), rs.param("stream_joint_states", True))
+    graph.client.wait_subscribers("object_goal", rs.PoseStamped, 2)
+    graph.client.wait_subscribers("instruction", rs.String, 2)
+    yield tg, ag
+    graph.remove(ag)
+    graph.remove(tg)
+
+
+# ------------------------------------------------------------------------------------ generators
+def test_good_request_is_answered_with_valid_trajectories_streams_and_markers(graph, generators):
+    tg, ag = generators
+    client = graph.client
+    answer = rs.request(client, tg, ag, grid_msg=rs.room_map())  # a known map: free floor around the request
+    t_answer = time.monotonic()
+    rs.check_answer(answer)
+    key, goal = answer["key"], answer["goal"]
+    for name in rs.ANSWER_TOPICS:
+        assert answer[name].header.frame_id == goal.header.frame_id == "map"
+    # the object path ends near the goal's centroid (the goal is the mesh origin: xy agree up to the centroid offset)
+    end = rs.path_xyz(answer["object_path"])[-1]
+    assert np.linalg.norm(end[:2] - np.array(rs.GOAL_XYZ[:2])) < 0.5
+    start = rs.path_xyz(answer["object_path"])[0]
+    assert np.linalg.norm(start[:2] - np.array(rs.OBJECT_XYZ[:2])) < 0.5
+
+    # joint_states stream at ~30 Hz while the 4 s motion plays (best effort: allow some loss on a busy box)
+    time.sleep(max(0.0, t_answer + 0.5 - time.monotonic()))
+    t0 = time.monotonic()
+    time.sleep(1.0)
+    n = client.count("joint_states", since=t0) - client.count("joint_states", since=t0 + 1.0)
+    assert 20 <= n <= 36, f"{n} joint_states in 1 s"
+    states = client.messages("joint_states", since=t0)
+    assert all(len(s.name) == 66 and len(s.position) == 66 and np.isfinite(s.position).all() for s in states)
+
+    # markers: the whole motion under the goal's stamp, then skeleton + object frames while it plays
+    whole = [m for m in client.messages("markers") if m.markers and stamp_key(m.markers[0].header) == key]
+    assert whole, "no MarkerArray under the goal's stamp"
+    assert all(stamp_key(mk.header) == key and mk.header.frame_id == "map" for mk in whole[0].markers)
+    streamed = client.messages("markers", since=t0)
+    assert streamed and all(len(m.markers) >= 2 for m in streamed)
+
+    # diagnostics: both nodes report the served request
+    def served():
+        d = client.diagnostics
+        return all(int(d.get(f"/dechoi/{n}", {}).get("served", 0)) >= 1 for n in ("trajectory_generator",
+                                                                                 "action_generator"))
+    assert client.wait_for(served, 5.0), client.diagnostics
+    assert tg.health.counts["served"] >= 1 and ag.health.counts["served"] >= 1
+    assert float(client.diagnostics["/dechoi/action_generator"]["last_latency_s"]) > 0
+
+
+# ------------------------------------------------------------------------------- obstacle predictor
+def walkers(t: float, swap: bool) -> PoseArray:
+    """Two people 2 m apart walking +x / -x at 1 m/s; ``swap`` reverses the order of the poses."""
+    msg = PoseArray()
+    msg.header.frame_id = "map"
+    pts = [(-2.0 + 1.0 * t, 1.0), (2.0 - 1.0 * t, -1.0)]
+    for x, y in (pts[::-1] if swap else pts):
+        p = Pose()
+        p.position.x, p.position.y, p.orientation.w = x, y, 1.0
+        msg.poses.append(p)
+    return msg
+
+
+def run_walkers(graph, duration_s: float = 1.5, rate_hz: float = 10.0) -> float:
+    client = graph.client
+    client.wait_subscribers("obstacle_poses", PoseArray, 1)
+    t_start = time.monotonic()
+    for k in range(int(duration_s * rate_hz)):
+        msg = walkers(k / rate_hz, swap=bool(k % 2))
+        msg.header.stamp = client.now_stamp()
+        client.publish("obstacle_poses", msg)
+        time.sleep(1.0 / rate_hz)
+    return t_start
+
+
+@pytest.mark.parametrize("predictor", ["cv", "social-stgcnn"])
+def test_obstacle_predictor_keeps_ids_through_reordering(graph, predictor):
+    from dechoi_ros.nodes.obstacle_predictor import ObstaclePredictorNode
+
+    node = graph.add(ObstaclePredictorNode, rs.param("predictor", predictor))
+    try:
+        t0 = run_walkers(graph)
+        client = graph.client
+        assert client.wait_for(lambda: len(client.messages("predicted_obstacles", t0)) >= 5, 10.0)
+        rs.wait_idle(node)
+        msgs = client.messages("predicted_obstacles", t0)
+        names = [tuple(m.joint_names) for m in msgs]
+        assert all(len(n) == 2 and all(x.startswith("person_") for x in n) for n in names)
+        assert len(set(names)) == 1, f"ids changed across messages: {set(names)}"
+        for m in msgs:
+            assert len(m.points) == 12
+            ids, means, covs = multidof_to_predictions(m)
+            assert means.shape == (2, 12, 2) and np.isfinite(means).all()
+        # the person at y = +1 walks +x, the one at y = -1 walks -x: ids follow people, not list slots
+        ids, means, covs = multidof_to_predictions(msgs[-1])
+        north = int(np.argmax(means[:, 0, 1]))
+        assert means[north, -1, 0] > means[north, 0, 0] + 1.0
+        assert means[1 - north, -1, 0] < means[1 - north, 0, 0] - 1.0
+        if predictor == "cv":
+            assert np.allclose(covs, 0.0)
+        else:  # Social-STGCNN's Gaussian spread is carried in the accelerations
+            assert (covs[..., 0, 0] > 0).all() and (covs[..., 1, 1] > 0).all()
+        assert node.health.counts["served"] >= 5 and not node.health.rejected
+    finally:
+        graph.remove(node)
+
+
+# --------------------------------------------------------------------------------------------- dynaplan
+RES = 0.05
+BLOCK = (4.5, 1.8, 5.5, 3.2)  # a table on the straight line from start to goal
+START, FAR_GOAL = (0.5, 2.5), (9.5, 2.5)
+
+
+def dynaplan_map():
+    return rs.room_grid(size_m=(10.0, 5.0), origin=(0.0, 0.0), resolution=RES, blocks=[BLOCK])
+
+
+def plan_points(msg: Path) -> np.ndarray:
+    return rs.path_xyz(msg)[:, :2]
+
+
+def plan_times(msg: Path) -> np.ndarray:
+    return np.array([p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 for p in msg.poses])
+
+
+def test_dynaplan_plans_latches_and_replans_around_a_counterpart(graph):
+    from msg_adapters.occupancy_grid import scene_grid_to_occupancy_grid
+
+    client = graph.client
+    node = rs.add_isolated_dynaplan(graph)  # its plan must not start a long sequence in the generators
+    try:
+        grid = dynaplan_map()
+        for name, t in (("map", rs.OccupancyGrid), ("agent_pose", rs.PoseStamped), ("goal", rs.PoseStamped)):
+            client.wait_subscribers(name, t, 1)
+        rs.deliver(client, [node], "map", scene_grid_to_occupancy_grid(grid))
+        rs.deliver(client, [node], "agent_pose", rs.pose_stamped((*START, 0.0)))
+        key, goal = rs.send_goal(client, [node], (*FAR_GOAL, 0.0), name="goal")
+        plan = client.wait_for(lambda: client.by_stamp("plan", key), 20.0)
+        assert plan, "no plan"
+        plan = plan[0]
+        pts = plan_points(plan)
+        cells = grid.world_to_cell(pts)
+        assert np.linalg.norm(pts[0] - START) < 2 * RES and np.linalg.norm(pts[-1] - FAR_GOAL) < 2 * RES
+        assert not grid.occupied[cells[:, 0], cells[:, 1]].any(), "plan crosses an occupied cell"
+        assert np.abs(np.diff(cells, axis=0)).max() <= 1, "plan is not an 8-connected walk"
+        assert pts[:, 1].min() < BLOCK[1] - 0.25 or pts[:, 1].max() > BLOCK[3] + 0.25, "plan does not avoid the block"
+        step_s = float(np.diff(plan_times(plan)).mean())
+        assert step_s > 0
+
+        events = client.wait_for(lambda: [json.loads(m.data) for m in client.messages("replan_events")], 5.0)
+        assert events and events[0]["kind"] == "plan" and tuple(events[0]["goal_stamp"]) == key
+
+        # a late joiner with transient-local QoS still gets the current plan
+        late: list = []
+        sub_node = Node("late_joiner", namespace="/dechoi_test", context=graph.context)
+        sub_node.create_subscription(Path, rs.ISOLATED_PLAN, late.append, qos.LATCHED)
+        graph.executor.add_node(sub_node)
+        try:
+            deadline = time.monotonic() + 10.0
+            while not late and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert late and stamp_key(late[-1].header) == key and len(late[-1].poses) == len(plan.poses)
+        finally:
+            graph.executor.remove_node(sub_node)
+            sub_node.destroy_node()
+
+        # a counterpart walks head-on along the plan, 2.5 m ahead of where the agent is now
+        now = client.get_clock().now().nanoseconds * 1e-9
+        i_now = int(np.clip(np.searchsorted(plan_times(plan), now), 0, len(pts) - 1))
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        i_ahead = int(np.searchsorted(arc, arc[i_now] + 2.5))
+        assert i_ahead < len(pts) - 5, "plan too short for the test"
+        here_xy, there_xy = pts[i_now], pts[i_ahead]
+        vel = (here_xy - there_xy) / np.linalg.norm(here_xy - there_xy)  # 1 m/s towards the agent
+        means = there_xy[None, None] + vel[None, None] * 0.4 * np.arange(1, 13)[None, :, None]
+        covs = np.repeat(np.repeat((0.01 * np.eye(2))[None, None], 12, axis=1), 1, axis=0)
+        t_pred = time.monotonic()
+        client.publish("predicted_obstacles", predictions_to_multidof(means, covs, [7], 0.4, "map",
+                                                                      client.now_stamp()))
+
+        def replanned():
+            evs = [json.loads(m.data) for m in client.messages("replan_events", t_pred)]
+            return [e for e in evs if e["kind"] in ("detour", "wait")]
+        evs = client.wait_for(replanned, 10.0)
+        assert evs, f"no detour/wait event: {[m.data for m in client.messages('replan_events', t_pred)]}"
+        ev = evs[0]
+        assert ev["counterpart"] == 7 and tuple(ev["goal_stamp"]) == key and ev["latency_ms"] > 0
+        assert ev["reason"]
+        new_plans = client.wait_for(lambda: [m for m in client.messages("plan", t_pred) if stamp_key(m.header) == key],
+                                    5.0)  # the plan is published just before its event, on another topic
+        assert new_plans
+        new = plan_points(new_plans[0])
+        # the new plan starts where the agent is: on the old plan at the event's step (dead reckoning) ...
+        assert np.linalg.norm(new[0] - pts[min(ev["step"], len(pts) - 1)]) < 2.5 * RES
+        # ... which is where it was when the prediction went out, give or take the latency
+        assert np.linalg.norm(new[0] - here_xy) < 0.5
+        assert np.linalg.norm(new[-1] - FAR_GOAL) < 2 * RES
+        new_cells = grid.world_to_cell(new)
+        assert not grid.occupied[new_cells[:, 0], new_cells[:, 1]].any()
+        if ev["kind"] == "wait":
+            assert ev["wait_steps"] > 0
+        # risk map: the latest predictions' risk on the planner's map, 0-100
+        risk = client.wait_for(lambda: [m for m in client.messages("risk_map", t_pred)], 5.0)
+        assert risk
+        r = risk[-1]
+        assert (r.info.width, r.info.height) == grid.shape[::-1] and stamp_key(r.header) == key
+        data = np.asarray(r.data)
+        assert data.min() >= 0 and data.max() == 100
+        assert node.health.counts["events/" + ev["kind"]] >= 1 and not node.health.rejected
+    finally:
+        graph.remove(node)
+
+
+# ---------------------------------------------------------------------------------------------- signals
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_node_process_exits_cleanly_on_signal(graph, sig):
+    client = graph.client
+    base = client.count_publishers(rs.topic("plan"))
+    env = dict(os.environ)  # the test's ROS_DOMAIN_ID and LOCALHOST discovery
+    proc = subprocess.Popen([sys.executable, "-m", "dechoi_ros.nodes.dynaplan"], cwd=REPO_DIR, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        while client.count_publishers(rs.topic("plan")) <= base:
+            assert proc.poll() is None, f"dynaplan exited early: {proc.communicate()[1]}"
+            assert time.monotonic() < deadline, "dynaplan's plan publisher never appeared"
+            time.sleep(0.05)
+        time.sleep(0.3)  # into spin
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=20.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "Traceback" not in out, err
