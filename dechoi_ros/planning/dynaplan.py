@@ -18,6 +18,14 @@ order the A* runs and bound them (branch and bound: a wait whose static
 lower bound cannot beat the best candidate is skipped), so the choice is the
 exact minimum over the candidates at a fraction of 13 full searches.
 
+Step-aside (``DynaPlanConfig(step_aside=True)``, off by default): when even
+the best of those candidates still meets a predicted track, the agent may
+also move away first: walk straight to a free cell ``step_aside_m`` away (16
+directions), hold there w predictor steps, then A* to the goal.  Only
+refuges where going there and staying is predicted collision-free are
+tried, cheapest lower bound first, bounded like the waits; the cheapest
+candidate of either kind wins.
+
 Plan consistency: the executed trajectory is append-only; a re-plan replaces
 only the future, starting at the agent's current cell.
 """
@@ -36,7 +44,7 @@ from dechoi_ros.planning.obstacles import Counterpart, first_predicted_collision
 from dechoi_ros.planning.prediction import GaussianPrediction, Prediction, Predictor, prediction_means
 from dechoi_ros.planning.risk import DEFAULT_GAMMA, DEFAULT_SIGMA_CELLS, PatchBank, RiskField, counterpart_field
 
-EVENT_KINDS = ("plan", "detour", "wait", "replan_none")
+EVENT_KINDS = ("plan", "detour", "wait", "replan_none", "step_aside")
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,11 @@ class DynaPlanConfig:
     collision_penalty: float = 100.0
     risk_mode: str = "auto"  # "points", "gaussian" or "auto" (gaussian when the predictor gives covariances)
     step_seconds: float = 0.05  # for reporting waiting time in seconds
+    # Step-aside / back-off candidates when every detour-or-wait candidate meets a predicted track.
+    step_aside: bool = False
+    step_aside_m: tuple[float, ...] = (0.5, 1.0)  # distances of the refuges tried
+    step_aside_directions: int = 16
+    step_aside_max_searches: int = 24  # A* runs at most per decision
 
 
 @dataclass(frozen=True)
@@ -143,6 +156,7 @@ class DynaPlanner:
         self.horizon = predictor.pred_len * self.stride
         self.max_wait = predictor.pred_len if self.cfg.max_wait is None else int(self.cfg.max_wait)
         self.wait_cost = grid.resolution if self.cfg.wait_cost_per_step is None else self.cfg.wait_cost_per_step
+        self.last_choice = ""  # "detour", "wait" or "step_aside": the kind of the last decide()'s choice
 
     # -- pieces -------------------------------------------------------------
     def predict(self, histories: list[np.ndarray]) -> list[Prediction]:
@@ -275,9 +289,86 @@ class DynaPlanner:
             path = self.search.plan(cell, self.goal, max_cost=bound, padded_costs=costs)
             if path:
                 consider(path.cost, held, path.cells)
+        self.last_choice = "" if best is None else ("wait" if best[1] else "detour")
+        if self.cfg.step_aside and (best is None or best[3]):
+            if patches is None:
+                patches = PatchBank(bank)
+            aside = self.step_aside(cell, len(preds), patches, tracks, np.inf if best is None else best[0])
+            if aside is not None:
+                best = aside
+                self.last_choice = "step_aside"
         if best is None:
             return None, 0, float("inf"), True
         return best[2], best[1], best[0], best[3]
+
+    def line_cells(self, a: tuple[int, int], b: tuple[int, int]) -> np.ndarray | None:
+        """Cells of a straight walk a -> b, one 8-connected move a step; None if it leaves the free space."""
+        a_, b_ = np.asarray(a), np.asarray(b)
+        n = int(np.max(np.abs(b_ - a_)))
+        if n == 0:
+            return None
+        cells = np.rint(a_[None] + (b_ - a_)[None] * (np.arange(n + 1)[:, None] / n)).astype(np.int64)
+        if not self.grid.in_bounds(cells).all() or self.grid.occupied[cells[:, 0], cells[:, 1]].any():
+            return None
+        prev, nxt = cells[:-1], cells[1:]
+        diag = np.all(prev != nxt, axis=1)
+        if diag.any():  # no corner cutting, as in A*
+            p, q = prev[diag], nxt[diag]
+            if self.grid.occupied[p[:, 0], q[:, 1]].any() or self.grid.occupied[q[:, 0], p[:, 1]].any():
+                return None
+        return cells
+
+    def step_aside(self, cell: tuple[int, int], n_counterparts: int, patches: PatchBank, tracks: np.ndarray,
+                   bound: float) -> tuple[float, int, np.ndarray, bool] | None:
+        """The cheapest "walk to a refuge, hold w predictor steps, then A*" candidate under ``bound``, or None.
+
+        A refuge is a free cell ``step_aside_m`` away in one of
+        ``step_aside_directions`` directions, reachable in a straight line, where
+        going there and staying is predicted collision-free.  Returns (cost, held
+        steps, cells, still collides) like the candidates of :meth:`decide`.
+        """
+        res = self.grid.resolution
+        seen: set[tuple[int, int]] = set()
+        refuges: list[tuple[float, np.ndarray]] = []
+        angles = np.arange(self.cfg.step_aside_directions) * (2 * np.pi / self.cfg.step_aside_directions)
+        for dist in self.cfg.step_aside_m:
+            r = dist / res
+            for a in angles:
+                tgt = (int(cell[0] + round(r * np.sin(a))), int(cell[1] + round(r * np.cos(a))))
+                if tgt in seen:
+                    continue
+                seen.add(tgt)
+                line = self.line_cells(cell, tgt)
+                if line is None or self.first_collision(line, tracks) is not None:
+                    continue
+                refuges.append((path_length(line, res), line))
+        k = self.predictor.pred_len
+        options = sorted(((length + self.wait_cost * w * self.stride + float(self.field[tuple(line[-1])]), w, length, i)
+                          for i, (length, line) in enumerate(refuges) for w in range(min(self.max_wait, k) + 1)),
+                         key=lambda o: o[0])
+        best: tuple[float, int, np.ndarray, bool] | None = None
+        searches = 0
+        for lower, w, length, i in options:
+            if lower >= bound or searches >= self.cfg.step_aside_max_searches:
+                break
+            line = refuges[i][1]
+            tgt = tuple(int(v) for v in line[-1])
+            held = w * self.stride
+            skip = min(int(round((len(line) - 1 + held) / self.stride)), k)
+            costs = patches.padded_costs(self.bank_weights(n_counterparts, skip), self.cfg.lambda_r)
+            prefix = length + self.wait_cost * held
+            path = self.search.plan(tgt, self.goal, max_cost=bound - prefix, padded_costs=costs)
+            searches += 1
+            if not path:
+                continue
+            cells = np.vstack([line, np.repeat(line[-1:], held, axis=0), path.cells[1:]])
+            first = self.first_collision(cells, tracks)
+            penalty = self.cfg.collision_penalty * (2.0 - first[0] / first[1]) if first is not None else 0.0
+            cost = prefix + path.cost + penalty
+            if cost < bound:
+                bound = cost
+                best = (cost, held, cells, first is not None)
+        return best
 def simulate(
     grid: SceneGrid,
     start: tuple[int, int],
@@ -339,7 +430,8 @@ def simulate(
                     events.append(PlanEvent(t, "replan_none", 1, float("inf"), cell, True))
                 else:
                     plan, cursor = cells, 0
-                    events.append(PlanEvent(t, "wait" if held else "detour", held, cost, cell, hit))
+                    kind = "step_aside" if planner.last_choice == "step_aside" else ("wait" if held else "detour")
+                    events.append(PlanEvent(t, kind, held, cost, cell, hit))
                 plans.append((t, plan.copy()))
                 pred_log.append((t, [prediction_means(p).copy() for p in preds]))
                 replan_ms.append((time.perf_counter() - t0) * 1e3)

@@ -63,7 +63,8 @@ def plot_episode(grid: SceneGrid, result, out: str | Path, raw: SceneGrid | None
     ax.plot(pts[:, 0], pts[:, 1], "-", color="tab:blue", lw=2.0)
     ax.plot(*pts[0], "o", color="tab:blue", ms=8)
     ax.plot(*grid.cell_to_world(result.static_plan[-1]), "*", color="gold", mec="k", ms=14)
-    marks = {"detour": ("D", "tab:orange"), "wait": ("o", "tab:red"), "replan_none": ("x", "k")}
+    marks = {"detour": ("D", "tab:orange"), "wait": ("o", "tab:red"), "replan_none": ("x", "k"),
+             "step_aside": ("^", "tab:green")}
     for e in result.events:
         if e.kind in marks:
             m, c = marks[e.kind]
@@ -83,6 +84,8 @@ def plot_episode(grid: SceneGrid, result, out: str | Path, raw: SceneGrid | None
         Line2D([], [], ls="", marker="o", mfc="none", color="tab:red", label="wait"),
         Line2D([], [], ls="", marker="X", color="0.3", label="static plan's first collision"),
     ]
+    if any(e.kind == "step_aside" for e in result.events):
+        handles.append(Line2D([], [], ls="", marker="^", mfc="none", color="tab:green", label="step-aside"))
     for (label, xy), colour in zip((motion or {}).items(), ("tab:cyan", "tab:purple", "tab:brown")):
         xy = np.asarray(xy)
         ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.1, alpha=0.9)
