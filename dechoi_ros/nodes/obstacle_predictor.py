@@ -24,9 +24,10 @@ from dechoi_ros.nodes.base import DechoiNode, check_not_future, node_main
 from dechoi_ros.nodes.params import ParamSpec
 from msg_adapters.multidof import predictions_to_multidof
 from msg_adapters.poses import pose_array_to_array
-from msg_adapters.stamps import seconds_to_time, time_to_seconds
+from msg_adapters.stamps import ns_to_time, seconds_to_ns, time_to_ns, time_to_seconds
 
 PREDICTORS = ("social-stgcnn", "cv")
+PRED_STEP_NS = 400_000_000  # the predictors' 0.4 s step
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 
 
@@ -72,7 +73,9 @@ class ObstaclePredictorNode(DechoiNode):
         check_not_future(self, t, "PoseArray")
         self.tracker.update(t, poses[:, :2])  # raises on out-of-order stamps
         ids, histories = self.tracker.histories(t)
-        header = (seconds_to_time(t), msg.header.frame_id or self.params.frame_id)
+        stamp_ns = time_to_ns(msg.header.stamp) if time_to_ns(msg.header.stamp) > 0 else seconds_to_ns(t)
+        # integer nanoseconds, so a client finds its PoseArray's stamp + 0.4 s exactly
+        header = (ns_to_time(stamp_ns + PRED_STEP_NS), msg.header.frame_id or self.params.frame_id)
         self.health.count("requests")
         self.submit("obstacle_poses", lambda: self._predict(ids, histories, header, time.perf_counter()))
 
@@ -87,7 +90,7 @@ class ObstaclePredictorNode(DechoiNode):
 
             means, covs = np.stack([prediction_means(p) for p in self.predictor.predict(list(histories))]), None
         # the contract (msg_adapters.multidof): the header is the time of the first predicted step
-        self.pub.publish(predictions_to_multidof(means, covs, list(ids), 0.4, frame, time_to_seconds(stamp) + 0.4))
+        self.pub.publish(predictions_to_multidof(means, covs, list(ids), 0.4, frame, stamp))
         self.health.served(time.perf_counter() - t0)
         self.health.set("counterparts", len(ids))
 
