@@ -65,12 +65,11 @@ def first_window_request(piece: PlanPiece, obj: str, instruction: str | None, gr
     """The request of a sequence's first window (the same in both generator nodes)."""
     from dechoi_ros.synthesis.along_plan import first_request
 
-    free = None
-    if grid is not None:
-        def free(xy) -> bool:
-            cell = grid.world_to_cell(np.asarray(xy)[:2])
-            return bool(grid.in_bounds(cell)) and grid.is_free(cell)
-    return first_request(piece, obj=obj, instruction=instruction, free=free,
+    def free(xy) -> bool:
+        cell = grid.world_to_cell(np.asarray(xy)[:2])
+        return bool(grid.in_bounds(cell)) and grid.is_free(cell)
+
+    return first_request(piece, obj=obj, instruction=instruction, free=None if grid is None else free,
                          sampler=options.get("sampler") or None, steps=int(options.get("steps") or 0) or None,
                          seed=int(options.get("seed", 0)))
 

@@ -211,8 +211,17 @@ def run_benchmark(out_dir: str | Path, n_single: int = 100, n_multi: int = 90, p
     wall = time.time() - t_start
     methods = ["static A*", f"DynaPlan ({predictor})"]
     summary = [summarise(rows, t, m) for t in tables for m in methods]
+    write_csvs(out_dir, name, summary, rows)
+    command = (f"dechoi plan bench --out {out_dir} --single {n_single} --multi {n_multi} --predictor {predictor}"
+               f" --risk-mode {risk_mode} --pngs {n_png} --seed {seed0} --name {name}")
+    _write_markdown(out_dir / f"{name}.md", summary, backend_rows, pngs, rows, skipped, wall, command, cfg)
+    return {"summary": summary, "backends": backend_rows, "wall_s": wall, "skipped": skipped}
+
+
+def write_csvs(out_dir: Path, name: str, summary: list[dict], rows: list, fields: list[str] | None = None) -> None:
+    """``name.csv`` (the summary rows) and ``name_episodes.csv`` (one row per episode, ``as_dict()``)."""
     with open(out_dir / f"{name}.csv", "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=SUMMARY_FIELDS)
+        wr = csv.DictWriter(f, fieldnames=fields or SUMMARY_FIELDS)
         wr.writeheader()
         for s in summary:
             wr.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in s.items()})
@@ -221,10 +230,6 @@ def run_benchmark(out_dir: str | Path, n_single: int = 100, n_multi: int = 90, p
         wr = csv.DictWriter(f, fieldnames=list(dicts[0]))
         wr.writeheader()
         wr.writerows(dicts)
-    command = (f"dechoi plan bench --out {out_dir} --single {n_single} --multi {n_multi} --predictor {predictor}"
-               f" --risk-mode {risk_mode} --pngs {n_png} --seed {seed0} --name {name}")
-    _write_markdown(out_dir / f"{name}.md", summary, backend_rows, pngs, rows, skipped, wall, command, cfg)
-    return {"summary": summary, "backends": backend_rows, "wall_s": wall, "skipped": skipped}
 
 
 def _fmt(v: float, digits: int = 3) -> str:

@@ -29,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from dechoi_ros.planning.astar import astar
+from dechoi_ros.planning.bench import write_csvs
 from dechoi_ros.planning.dynaplan import DynaPlanConfig, EpisodeResult, interpolate_predictions, simulate
 from dechoi_ros.planning.prediction import ConstantVelocityPredictor, Predictor
 from dechoi_ros.planning.predictor.eth_ucy import SPLITS
@@ -449,16 +450,7 @@ def run_real_benchmark(out_dir: str | Path, n_scenarios: int = 150, seed0: int =
     groups += [(f"split {s}", (lambda s: lambda e: e.split == s)(s)) for s in SPLITS]
     summary = [summarise(eps, g, m, keep) for g, keep in groups for m in names]
     summary = [s for s in summary if s["episodes"]]
-    with open(out_dir / f"{name}.csv", "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=SUMMARY_FIELDS)
-        wr.writeheader()
-        for s in summary:
-            wr.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in s.items()})
-    with open(out_dir / f"{name}_episodes.csv", "w", newline="") as f:
-        dicts = [e.as_dict() for e in eps]
-        wr = csv.DictWriter(f, fieldnames=list(dicts[0]))
-        wr.writeheader()
-        wr.writerows(dicts)
+    write_csvs(out_dir, name, summary, eps, SUMMARY_FIELDS)
     command = (f"dechoi plan real-bench --out {_rel(out_dir)} --scenarios {n_scenarios} --seed {seed0}"
                f" --pngs {n_png} --name {name}{'' if step_aside else ' --no-step-aside'}")
     if synthetic:

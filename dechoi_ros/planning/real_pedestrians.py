@@ -47,7 +47,7 @@ from dechoi_ros.planning.astar import astar
 from dechoi_ros.planning.grid import SceneGrid, largest_free_component
 from dechoi_ros.planning.obstacles import DEFAULT_RADIUS_M, Counterpart
 from dechoi_ros.planning.predictor.eth_ucy import OBS_LEN, SPLITS, STEP_S, read_trajectory_file, split_folder
-from dechoi_ros.planning.scenarios import Scenario, make_scenario
+from dechoi_ros.planning.scenarios import Scenario, buildable, make_scenario
 from dechoi_ros.settings import eth_ucy_root
 
 #: Planner step in seconds (one 5 cm cell at 1 m/s).
@@ -354,20 +354,8 @@ def iter_real_scenarios(n: int, seed0: int = 0, root: Path | None = None, skippe
                         max_tries: int | None = None, cfg: PlacementConfig = PlacementConfig()
                         ) -> Iterator[RealScenario]:
     """The first ``n`` buildable real-pedestrian scenarios from ``seed0`` on (split and count set by the seed)."""
-    limit = max_tries if max_tries is not None else 4 * n + 20
-    made, seed = 0, seed0
-    while made < n:
-        if seed - seed0 >= limit:
-            raise DechoiError(f"could only build {made} of {n} real scenarios from seed {seed0} in {limit} seeds")
-        try:
-            sc = make_real_scenario(seed, root=root, cfg=cfg)
-        except DechoiError as err:
-            if skipped is not None:
-                skipped.append(str(err))
-        else:
-            made += 1
-            yield sc
-        seed += 1
+    return buildable(n, seed0, lambda seed: make_real_scenario(seed, root=root, cfg=cfg), "real scenarios",
+                     skipped, max_tries)
 
 
 @dataclass

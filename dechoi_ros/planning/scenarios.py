@@ -108,13 +108,20 @@ def iter_scenarios(n: int, n_counterparts: int | Callable[[int], int] = 1, seed0
     are appended to ``skipped`` when given.
     """
     count = (lambda s: n_counterparts) if isinstance(n_counterparts, int) else n_counterparts
+    return buildable(n, seed0, lambda seed: make_scenario(seed, count(seed)), "scenarios", skipped, max_tries)
+
+
+def buildable(n: int, seed0: int, make: Callable[[int], Scenario], what: str = "scenarios",
+              skipped: list[str] | None = None, max_tries: int | None = None) -> Iterator[Scenario]:
+    """The first ``n`` seeds from ``seed0`` on for which ``make(seed)`` builds (a DechoiError skips the seed,
+    its reason appended to ``skipped``); at most ``max_tries`` (default 4n + 20) seeds are tried."""
     limit = max_tries if max_tries is not None else 4 * n + 20
     made, seed = 0, seed0
     while made < n:
         if seed - seed0 >= limit:
-            raise DechoiError(f"could only build {made} of {n} scenarios from seed {seed0} in {limit} seeds")
+            raise DechoiError(f"could only build {made} of {n} {what} from seed {seed0} in {limit} seeds")
         try:
-            sc = make_scenario(seed, count(seed))
+            sc = make(seed)
         except DechoiError as err:
             if skipped is not None:
                 skipped.append(str(err))

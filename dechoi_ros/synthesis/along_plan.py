@@ -34,7 +34,6 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from dechoi_ros.data.layout import FPS, WINDOW
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.synthesis.chain import concatenate
 from dechoi_ros.synthesis.interaction import Interaction
