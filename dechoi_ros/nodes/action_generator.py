@@ -25,7 +25,7 @@ from dechoi_ros.errors import DechoiError
 from dechoi_ros.nodes.base import DechoiNode, node_main
 from dechoi_ros.nodes.generator_inputs import GENERATOR_PARAMS, MAX_PENDING, GeneratorInputs
 from dechoi_ros.nodes.long_sequence import MotionChain, first_window_request, read_plan
-from dechoi_ros.nodes.models import shared_pipeline, text_features
+from dechoi_ros.nodes.models import text_features
 from dechoi_ros.nodes.worker import NewestWinsWorker
 from dechoi_ros.nodes.params import ParamSpec
 from msg_adapters.interaction import interaction_to_messages
@@ -45,10 +45,7 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("action_generator", worker=True, **kwargs)
-        t0 = time.perf_counter()
-        self.pipeline = shared_pipeline(self.params.checkpoints, self.params.torch_threads)
-        if self.params.warmup:  # before any topic exists: once discovered, the node is ready
-            self._warm_up()
+        t0 = self.load_models()
         self.joint_trajectory_pub = self.advertise(JointTrajectory, "joint_trajectory")
         self.body_trajectory_pub = self.advertise(MultiDOFJointTrajectory, "body_trajectory")
         self.markers_pub = self.advertise(MarkerArray, "markers")

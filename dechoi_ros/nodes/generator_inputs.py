@@ -72,6 +72,19 @@ class GoalRequest:
 class GeneratorInputs:
     """Condition subscriptions and goal checking shared by the generator nodes (a mixin of DechoiNode)."""
 
+    def load_models(self) -> float:
+        """Load the pipeline (shared in one process) and warm it up before any topic exists, so a node
+        that is discovered is ready; returns the start time for the node's ready message."""
+        import time
+
+        from dechoi_ros.nodes.models import shared_pipeline
+
+        t0 = time.perf_counter()
+        self.pipeline = shared_pipeline(self.params.checkpoints, self.params.torch_threads)
+        if self.params.warmup:
+            self._warm_up()
+        return t0
+
     def setup_inputs(self) -> None:
         self.cond = Conditions(object=self.params.object)
         self.grid = None

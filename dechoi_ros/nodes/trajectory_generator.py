@@ -19,7 +19,7 @@ from dechoi_ros.data.layout import FPS
 from dechoi_ros.nodes.base import DechoiNode, node_main
 from dechoi_ros.nodes.generator_inputs import GENERATOR_PARAMS, GeneratorInputs, GoalRequest
 from dechoi_ros.nodes.long_sequence import PlanFollower, first_window_request, read_plan
-from dechoi_ros.nodes.models import shared_pipeline, text_features
+from dechoi_ros.nodes.models import text_features
 from dechoi_ros.nodes.worker import NewestWinsWorker
 from msg_adapters.path import array_to_path
 
@@ -29,10 +29,7 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("trajectory_generator", worker=True, **kwargs)
-        t0 = time.perf_counter()
-        self.pipeline = shared_pipeline(self.params.checkpoints, self.params.torch_threads)
-        if self.params.warmup:  # before any topic exists: once discovered, the node is ready
-            self._warm_up()
+        t0 = self.load_models()
         self.object_path_pub = self.advertise(Path, "object_path")
         self.human_path_pub = self.advertise(Path, "human_path")
         self.setup_inputs()
