@@ -4,8 +4,11 @@
 graph's own ROS_DOMAIN_ID with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; this process joins that domain, on
 localhost too) and a generated parameter file: config/dechoi.yaml with dynaplan's ``clock_progress: false``
 (the agent advances only at the stamps of the predictions, so the decisions depend on message stamps,
-not on when a message happens to arrive), the generators' ``seed``, and the action generator's
-joint_states stream and markers off (nobody listens; they only cost CPU).
+not on when a message happens to arrive), the generators' ``seed``, the generators' ``torch_threads`` at
+one less than the cores when the file leaves it at 0 (and one thread for the predictor and the planner in
+``split`` mode: with torch's default of every core in every process the predictor's worker dropped 20 of
+186 PoseArrays in one episode), and the action generator's joint_states stream and markers off (nobody
+listens; they only cost CPU).
 
 Launch modes (``mode``; measured on the 2-core machine, see docs/ARCHITECTURE.md "Scenarios"):
 
@@ -14,7 +17,9 @@ Launch modes (``mode``; measured on the 2-core machine, see docs/ARCHITECTURE.md
   ``process``, and the predictor and the planner each have a Python interpreter of their own, so the
   10 Hz predictions are never held up behind the generators' sampling or the planner's decisions (with
   the predictor beside other nodes its newest-wins worker dropped 3-12 of ~200 PoseArrays an episode,
-  and every dropped one is a re-plan check that did not happen).
+  and every dropped one is a re-plan check that did not happen). The generators' launcher runs under
+  ``nice -n 10`` (:data:`GENERATORS_NICE`): they sample flat out, the other two need a core for a few
+  milliseconds every 0.1 s.
 - ``process``: one launcher with every node (``dechoi launch``'s default).
 - ``children``: one process per node (a startup twice as long: two copies of the weights load).
 
@@ -71,6 +76,9 @@ INPUT_SUBSCRIBERS = {"map": 3, "instruction": 2, "object_name": 2, "object_pose"
 READY_PUBLISHERS = ("plan", "replan_events", "risk_map", "predicted_obstacles", "object_path", "human_path",
                     "joint_trajectory", "body_trajectory")
 MODES = ("split", "process", "children")
+#: ``split``: the generators' launcher runs at this nice level, so the 10 Hz predictor and the planner get a
+#: core first when the generators sample flat out.
+GENERATORS_NICE = 10
 DEFAULT_MODE = "split"
 #: ``split``: the launchers and their nodes.
 SPLIT = {"predictor": ("obstacle_predictor",), "planner": ("dynaplan",),
@@ -123,6 +131,10 @@ def graph_params(seed: int, config: Path | None = None,
     for node in ("trajectory_generator", "action_generator"):
         params(node)["seed"] = int(seed)
     params("action_generator").update(stream_joint_states=False, publish_markers=False)
+    threads = max(1, (os.cpu_count() or 2) - 1)  # one core left for the predictor and the planner
+    for node in ("trajectory_generator", "action_generator"):
+        if not params(node).get("torch_threads"):
+            params(node)["torch_threads"] = threads
     for node, values in (overrides or {}).items():
         if node not in GRAPH:
             raise DechoiError(f"overrides name an unknown node {node!r} (one of {', '.join(GRAPH)})")
@@ -274,9 +286,15 @@ class _Launchers:
         env = graph_env(domain_id)
         self.procs = []
         if mode == "split":
+            nice = shutil.which("nice")
             for name, nodes in SPLIT.items():
-                self.procs.append(GraphProcess(name, launch_argv("process", params_file) + ["--nodes", *nodes],
-                                               env, log_dir))
+                own = dict(env)
+                argv = launch_argv("process", params_file) + ["--nodes", *nodes]
+                if name != "generators":
+                    own["OMP_NUM_THREADS"] = "1"  # tiny models: one thread, the cores are the generators'
+                elif nice:
+                    argv = [nice, "-n", str(GENERATORS_NICE)] + argv  # exec: the pid is the launcher's
+                self.procs.append(GraphProcess(name, argv, own, log_dir))
         else:
             self.procs.append(GraphProcess("graph", launch_argv(mode, params_file), env, log_dir))
 
@@ -536,6 +554,7 @@ class ScenarioGraph:
         stop = threading.Event()
         thread = None
         timing: dict[str, Any] = {}
+        failed = True
         try:
             deadline = time.monotonic() + 30.0
             while recorder.missing and time.monotonic() < deadline:
@@ -586,6 +605,7 @@ class ScenarioGraph:
             timing["played"] = int(sum(player.published.values()))
             timing["played_by_topic"] = dict(player.published)
             time.sleep(DRAIN_S)
+            failed = False
         finally:
             stop.set()
             if thread is not None:
@@ -597,6 +617,8 @@ class ScenarioGraph:
             recorder.stop()
             self.executor.remove_node(recorder)
             recorder.destroy_node()
+            if failed:  # no metadata.yaml: the folder never reads as a finished bag
+                recorder.abort()
         recorder.finish()
         self._log(f"episode over ({timing['outcome']}): {timing['motions']} motion messages, "
                   f"{timing['events']} events, {timing['wall_s']:.1f} s")

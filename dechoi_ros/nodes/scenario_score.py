@@ -78,7 +78,9 @@ def read_outputs(outputs: str | Path, goal_key: tuple[int, int]) -> Recorded:
 
     goal_ns = goal_key[0] * 1_000_000_000 + goal_key[1]
     rec = Recorded()
-    pending_joint = None
+    joints: dict[int, Any] = {}  # this episode's motion messages by length (the motion so far only grows
+    bodies: dict[int, Any] = {}  # until a re-plan cuts it)
+    last_joint = None
     with BagReader(outputs, verify=True) as reader:
         for msg in reader.messages():
             name = msg.topic.rsplit("/", 1)[-1] if msg.topic.startswith(NS + "/") else msg.topic
@@ -125,13 +127,13 @@ def read_outputs(outputs: str | Path, goal_key: tuple[int, int]) -> Recorded:
                     joint_trajectory_to_axis_angles(m)
                     mine = stamp_key(m.header) == goal_key
                     if mine:
-                        pending_joint = m
+                        joints[len(m.points)] = last_joint = m
                         rec.motions += 1
                 elif name == "body_trajectory":
                     multidof_to_array(m)
                     mine = stamp_key(m.header) == goal_key
-                    if mine and pending_joint is not None and len(pending_joint.points) == len(m.points):
-                        rec.joint, rec.body = pending_joint, m
+                    if mine:
+                        bodies[len(m.points)] = m
                 elif name == "/diagnostics":
                     for st in m.status:
                         if not st.name:
@@ -148,6 +150,10 @@ def read_outputs(outputs: str | Path, goal_key: tuple[int, int]) -> Recorded:
             c["valid"] += 1
             if not mine:
                 c["other_goal"] += 1
+    both = [n for n in joints if n in bodies]
+    if both:  # the last joint_trajectory (the motion so far) and its body_trajectory, else the longest pair
+        n = len(last_joint.points) if len(last_joint.points) in bodies else max(both)
+        rec.joint, rec.body = joints[n], bodies[n]
     return rec
 
 
@@ -348,6 +354,7 @@ def episode_gif(out: Path, doc: dict, raw, grid, t_exec, xy_exec, t_end: float, 
     frames = []
     times = np.arange(0.0, t_end + GIF_STEP_S + 1e-9, GIF_STEP_S)
     ra = float(doc["agent_radius_m"])
+    hold = doc["source"] == "procedural"  # walkers stand at their ends: always present
     for t in times:
         if len(t_exec):
             a = agent_at(t_exec, xy_exec, [t])[0]
@@ -358,7 +365,7 @@ def episode_gif(out: Path, doc: dict, raw, grid, t_exec, xy_exec, t_end: float, 
         agent.center = (float(a[0]), float(a[1]))
         hit = False
         for cp, ct, cxy, disc, line in cps:
-            present = len(ct) and ct[0] - 1e-9 <= t <= ct[-1] + 1e-9
+            present = len(ct) and (hold or ct[0] - 1e-9 <= t <= ct[-1] + 1e-9)
             disc.set_visible(bool(present))
             if present:
                 p = agent_at(ct, cxy, [t])[0]
@@ -381,6 +388,15 @@ def episode_gif(out: Path, doc: dict, raw, grid, t_exec, xy_exec, t_end: float, 
 # --------------------------------------------------------------------------------------------- report
 def _cm(v) -> str:
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{100 * v:.2f}"
+
+
+def _delivery_text(d: dict) -> str:
+    if d.get("predictor_received") is None:
+        return "n/a (no /diagnostics of the predictor and dynaplan recorded)"
+    text = (f"{d['dynaplan_received']} predictions reached dynaplan of {d.get('played_obstacle_poses', '?')} "
+            f"PoseArrays played ({d['predictor_received']} received by the predictor, {d['predictor_dropped']} "
+            "superseded in its worker)")
+    return text + (": lossless" if d["lossless"] else ": NOT lossless (decisions may differ from another run)")
 
 
 def render_markdown(r: dict) -> str:
@@ -406,6 +422,7 @@ def render_markdown(r: dict) -> str:
              f"| messages valid | {r['messages']['valid']} of {r['messages']['total']}"
              + (f" ({r['messages']['other_goal']} of an earlier episode: latched)" if r["messages"]["other_goal"]
                 else "") + " |",
+             f"| predictions delivered | {_delivery_text(r['delivery'])} |",
              f"| motion | {r['motion'].get('frames', 0)} frames ({r['motion'].get('duration_s', 0):.1f} s), "
              f"{r['windows']} windows, {r['motions']} motion messages |",
              f"| episode wall time | {timing.get('wall_s', float('nan')):.1f} s ({timing.get('outcome', '?')}) |",
@@ -432,12 +449,13 @@ def render_markdown(r: dict) -> str:
         lines.append(f"| {name} | {c['messages']} | {c['valid']} | {c['invalid']} | {c['other_goal']} |")
     if r["messages"]["errors"]:
         lines += ["", "First error per topic:", ""] + [f"- {k}: {v}" for k, v in r["messages"]["errors"].items()]
-    lines += ["", "Events:", ""]
+    lines += ["", "Events (counterpart numbers in the reasons are the predictor's own track ids, not the "
+              "scenario's):", ""]
     for ev in r["events"]:
         lines.append(f"- t = {ev.get('time_s', ev['step'] * sc['step_seconds']):.2f} s (step {ev['step']}): "
                      f"**{ev['kind']}**: {ev.get('reason', '')}")
     lines += ["", f"Files: `outputs/` (the recorded bag), `report.json`, `topdown.png`, `episode.gif`"
-              + (", `graph/` (the graph's log and parameter file)" if r.get("graph_log") else "") + ".", ""]
+              + (", `graph/` (the launchers' logs and the parameter file)" if r.get("graph_log") else "") + ".", ""]
     return "\n".join(lines)
 
 
@@ -492,7 +510,7 @@ def score_episode(bag: str | Path, outputs: str | Path, out_dir: str | Path, shi
                                                                for a, b in xy]} for t, xy in rec.plans],
         "diagnostics": rec.diagnostics, "run": run or {},
         "delivery": delivery(rec, (run or {}).get("timing", {}).get("played_by_topic")),
-        "graph_log": (out_dir / "graph" / "graph.log").is_file(),
+        "graph_log": (out_dir / "graph").is_dir(),
     }
     if pictures and raw_msg is not None:
         raw, grid = _grids(doc, raw_msg)
