@@ -37,6 +37,10 @@ def _launch(args: argparse.Namespace) -> int:
 
     from dechoi_ros.nodes.launcher import default_config, launch
 
+    from dechoi_ros.errors import DechoiError
+
+    if args.config and not Path(args.config).is_file():
+        raise DechoiError(f"parameter file not found: {args.config}")
     config = Path(args.config) if args.config else default_config()
     return launch(config if config.is_file() else None, args.mode, args.nodes)
 
@@ -47,6 +51,8 @@ def _request(args: argparse.Namespace) -> int:
 
     if len(args.goal) not in (2, 3) or len(args.object_position) not in (2, 3):
         raise DechoiError("--goal and --object-position take 2 or 3 numbers")
+    if not 0 < args.timeout <= 3600:
+        raise DechoiError(f"--timeout must be in (0, 3600] seconds, got {args.timeout}")
     # the same value checks as dechoi demo, before anything is sent
     SynthesisRequest.from_dict({"instruction": args.instruction, "object": args.object, "goal": args.goal,
                                 "object_pose": {"position": args.object_position}}, source="dechoi ros request")

@@ -1093,7 +1093,9 @@ def render_markdown(r: dict[str, Any], json_name: str) -> str:
 def build_parser() -> argparse.ArgumentParser:
     from dechoi_ros.nodes.launcher import default_config
 
-    p = argparse.ArgumentParser(prog="dechoi bench ros", description=__doc__.split("\n\n")[0],
+    from dechoi_ros.cli import OneLineParser
+
+    p = OneLineParser(prog="dechoi bench ros", description=__doc__.split("\n\n")[0],
                                 epilog="Writes OUT/ros_bench.md and OUT/ros_bench.json.")
     p.add_argument("--requests", type=int, default=20, help="timed requests per mode after the first (default 20)")
     p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="launch modes (default both)")
