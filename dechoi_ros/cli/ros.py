@@ -9,8 +9,9 @@ def register(subparsers) -> None:
                               description="Start trajectory_generator, action_generator, dynaplan and "
                                           "obstacle_predictor under /dechoi.")
     p.add_argument("--config", default=None, help="parameter file (default: config/dechoi.yaml)")
-    p.add_argument("--mode", choices=("process", "children"), default="process",
-                   help="one process with a multi-threaded executor (default), or one child process per node")
+    p.add_argument("--mode", choices=("process", "children"), default="children",
+                   help="one child process per node (default: the lower latency, docs/results/ros_bench.md), or "
+                        "one process with a multi-threaded executor (a third of the memory)")
     p.add_argument("--nodes", nargs="+", default=None, metavar="NODE", help="start only these nodes")
     p.set_defaults(func=_launch)
 

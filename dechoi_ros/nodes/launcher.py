@@ -4,11 +4,13 @@ There is no ``ros2 launch`` in a wheel install, so this is the launcher; a
 colcon user on a full ROS install can use ``launch/dechoi.launch.py``, which
 starts the same :data:`GRAPH` with the same parameter file (a test checks).
 
-- ``process`` (the default, measured in docs/results/ros_bench.md): every node in one
-  process on a MultiThreadedExecutor; the generators share one copy of the weights and
-  the text encoder.
-- ``children``: one process per node, as ``ros2 launch`` would run them (isolation: a
-  crash stays in its process), at the cost of a torch runtime and weights per generator.
+- ``children`` (the default): one process per node, as ``ros2 launch`` would run them (a crash
+  stays in its process). Measured (docs/results/ros_bench.md, 2 cores, 20 requests): goal ->
+  joint_trajectory median 1.85 s against 3.02 s in one process, re-plan 92 against 130 ms, at
+  2.0 GiB PSS against 0.9 GiB: in one process the two generators' workers, the executor threads
+  and the joint_states stream contend for one interpreter lock.
+- ``process``: every node in one process on a MultiThreadedExecutor; the generators share one
+  copy of the weights and the text encoder (a third of the memory).
 
 SIGINT and SIGTERM stop the graph cleanly in both modes (children get SIGINT, then
 SIGTERM after a grace period, then SIGKILL).
@@ -65,7 +67,7 @@ def node_factory(name: str):
     return getattr(importlib.import_module(module), cls)
 
 
-def launch(config: Path | None = None, mode: str = "process", nodes: Sequence[str] | None = None,
+def launch(config: Path | None = None, mode: str = "children", nodes: Sequence[str] | None = None,
            extra_ros_args: Sequence[str] = ()) -> int:
     """Run the graph until SIGINT / SIGTERM; returns an exit code."""
     if mode not in MODES:
