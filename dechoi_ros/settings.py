@@ -53,6 +53,48 @@ def eth_ucy_root() -> Path:
     return REPO_DIR.parent / "shared" / "data" / "eth_ucy"
 
 
+#: What :func:`repo_relative` writes in place of the system's temporary folder.
+TMP_PLACEHOLDER = "<tmp>"
+
+
+def repo_relative(path: str | os.PathLike) -> str:
+    """``path`` as it should appear in a committed report: relative to the repository root (posix separators)
+    when it lies inside the checkout, ``<tmp>/...`` when it lies in the system's temporary folder (a scratch
+    location of the machine that made the report), otherwise the path as given.
+
+    Relative inputs are taken relative to the current folder. Nothing is read from disk except to resolve
+    symbolic links, so a path that no longer exists is handled the same way."""
+    import tempfile
+
+    text = os.fspath(path)
+    if not text:
+        return text
+    absolute = Path(os.path.abspath(os.path.expanduser(text)))
+    candidates = [absolute]
+    try:
+        resolved = absolute.resolve()
+    except (OSError, RuntimeError):
+        resolved = absolute
+    if resolved != absolute:
+        candidates.append(resolved)
+    for candidate in candidates:
+        for root in (REPO_DIR, Path(os.path.abspath(REPO_DIR))):
+            try:
+                rel = candidate.relative_to(root)
+            except ValueError:
+                continue
+            return rel.as_posix() if rel.parts else "."
+    tmp_roots = {Path(os.path.abspath(tempfile.gettempdir())), Path("/tmp")}
+    for candidate in candidates:
+        for root in sorted(tmp_roots, key=lambda r: -len(r.parts)):
+            try:
+                rel = candidate.relative_to(root)
+            except ValueError:
+                continue
+            return f"{TMP_PLACEHOLDER}/{rel.as_posix()}" if rel.parts else TMP_PLACEHOLDER
+    return text
+
+
 def smplx_model_path() -> Path | None:
     """A user's real SMPL-X model file, if ``$DECHOI_SMPLX_MODEL`` names one."""
     env = os.environ.get(SMPLX_MODEL_ENV)
