@@ -102,3 +102,71 @@ def test_normalizer_is_the_checkpoints_normalisation(setup):
     metric = torch.randn(2, 5, 216) * 0.5
     ours = pipe.normalizer().normalize(metric.numpy().astype(np.float64))
     assert np.allclose(ours, pipe.normalize(metric).numpy(), atol=1e-5)
+
+
+@pytest.mark.parametrize("sampler", ["dpm", "ddim"])
+def test_network_x0_is_the_raw_last_step_estimate(setup, sampler):
+    """network_x0 holds the networks' own x0 of the last step: it differs from the output on the conditioned
+    entries (replaced there) and equals the output elsewhere (the last step lands on x0)."""
+    from dechoi_ros.diffusion.masks import TRAJ_CHANNELS, ag_condition_mask, tg_condition_mask
+
+    pipe, batch, text = setup
+    plain = _gen(pipe, batch, text, sampler=sampler)
+    raw: dict = {}
+    out = _gen(pipe, batch, text, sampler=sampler, network_x0=raw)
+    assert torch.equal(out["features"], plain["features"])  # capturing changes nothing
+    assert raw["tg"].shape == (3, 120, 6) and raw["ag"].shape == (3, 120, 216)
+    tg_mask = tg_condition_mask(120)[:, list(TRAJ_CHANNELS)].expand(3, -1, -1)
+    assert not torch.allclose(raw["tg"][tg_mask], out["tg_paths"][tg_mask])
+    assert torch.allclose(raw["tg"][~tg_mask], out["tg_paths"][~tg_mask], atol=1e-5)
+    ag_mask = ag_condition_mask(120).expand(3, -1, -1)
+    assert not torch.allclose(raw["ag"][ag_mask], out["features"][ag_mask])
+    assert torch.allclose(raw["ag"][~ag_mask], out["features"][~ag_mask], atol=1e-5)
+    assert torch.allclose(raw["ag_metric"], pipe.ag.denormalize(raw["ag"]))
+    assert torch.allclose(raw["tg_metric"], pipe.tg.denormalize(
+        torch.zeros(3, 120, 216).index_copy(-1, torch.tensor(TRAJ_CHANNELS), raw["tg"]))[..., list(TRAJ_CHANNELS)])
+    # generate_paths fills the TG's entry the same way; given trajectories leave it out
+    raw_paths: dict = {}
+    feats = batch["features"]
+    pipe.generate_paths(feats[:, 0], feats[:, -1, OBJ_POS], batch["bps"], batch["text"], sampler=sampler,
+                        steps=4, seed=0, text_features=text, network_x0=raw_paths)
+    assert torch.equal(raw_paths["tg"], raw["tg"])
+    given: dict = {}
+    _gen(pipe, batch, text, trajectories=out["tg_paths"], network_x0=given)
+    assert "tg" not in given and given["ag"].shape == (3, 120, 216)
+
+
+def test_tg_with_its_own_normalisation_ranges():
+    """A TG normalised with other ranges than the AG gets its conditions in its own units and hands back
+    paths in the AG's: start and goal are honoured in metres, and the paths are the TG's own mapped over."""
+    from dechoi_ros.diffusion.masks import TRAJ_CHANNELS
+    from dechoi_ros.diffusion.schedule import make_sampler
+
+    pipe, batch, text = tiny_pipeline(2)
+    lo, hi = pipe.ag.feat_lo.clone(), pipe.ag.feat_hi.clone()
+    pos = lo != -1
+    lo2, hi2 = lo.clone(), hi.clone()
+    lo2[pos], hi2[pos] = lo[pos] * 1.7 - 0.3, hi[pos] * 1.3 + 0.4
+    pipe.tg.set_normalization(lo2, hi2)
+    assert not pipe._same_normalization()
+    feats = batch["features"]
+    start_m, goal_m = pipe.denormalize(feats[:, 0]), pipe.denormalize(feats[:, -1])[:, OBJ_POS]
+    paths = pipe.generate_paths(feats[:, 0], goal_m, batch["bps"], batch["text"], sampler="ddim", steps=3,
+                                seed=0, goal_in_metres=True, text_features=text)
+    idx = list(TRAJ_CHANNELS)
+    full = torch.zeros(2, 120, 216)
+    full[..., idx] = paths
+    paths_m = pipe.denormalize(full)[..., idx]
+    assert torch.allclose(paths_m[:, 0], start_m[:, idx], atol=1e-5)
+    assert torch.allclose(paths_m[:, -1, :3], goal_m, atol=1e-5)
+    # the same as sampling the TG by hand in its own units
+    cond = torch.zeros(2, 120, 216)
+    cond[:, 0], cond[:, -1, OBJ_POS] = start_m, goal_m
+    own = pipe.tg.sample(pipe.tg.normalize(cond), batch["bps"], text, make_sampler("ddim", 3),
+                         torch.Generator().manual_seed(0))
+    full[..., idx] = own
+    assert torch.allclose(pipe.tg.denormalize(full)[..., idx], paths_m, atol=1e-5)
+    # the AG followed those paths: its output equals them in metres
+    out = pipe.generate(feats[:, 0], goal_m, batch["bps"], batch["text"], sampler="ddim", steps=3, seed=0,
+                        goal_in_metres=True, text_features=text)
+    assert torch.allclose(out["features_metric"][..., idx], paths_m, atol=1e-5)

@@ -4,6 +4,9 @@ At every step the model's x0 estimate gets the conditioned entries replaced by
 their clean values (inpainting-style), an optional hook may adjust it (e.g.
 reconstruction guidance), and ``scheduler.step`` computes the next sample. The
 final sample gets the conditioned entries replaced once more, so they are exact.
+The hook therefore never sees the network's own values on the conditioned entries;
+``model``'s return value is that raw estimate (``Generator.sample(raw_x0=...)``
+captures it there, for the condition-matching metrics).
 """
 from __future__ import annotations
 

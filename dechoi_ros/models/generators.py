@@ -104,11 +104,17 @@ class Generator(nn.Module):
     @torch.no_grad()
     def sample(self, cond_features: torch.Tensor, bps: torch.Tensor, text, scheduler,
                generator: torch.Generator | None = None, mask: torch.Tensor | None = None,
-               x0_hook=None, progress: bool = False) -> torch.Tensor:
+               x0_hook=None, progress: bool = False, raw_x0: list | dict | None = None) -> torch.Tensor:
         """Draw the diffusion variable (B, T, x_dim) given clean ``cond_features`` (B, T, 216).
 
         Only the entries under this generator's condition mask (or ``mask``) are read from
         ``cond_features``; ``scheduler`` comes from :func:`dechoi_ros.diffusion.schedule.make_sampler`.
+
+        ``raw_x0``: a list (the estimate is appended) or a dict (stored under ``"x0"``, its step under
+        ``"t"``) that receives the network's own x0 estimate (B, T, x_dim) of the last denoising step,
+        *before* the conditioned entries are replaced and before ``x0_hook``: what the network itself
+        predicts for the start, goal and paths it is given (the returned sample has them exact by
+        construction). None costs nothing.
         """
         b, t, _ = cond_features.shape
         mask = self.condition_mask(t) if mask is None else mask
@@ -116,11 +122,22 @@ class Generator(nn.Module):
         cond, cmask = condition_inputs(cond_features, mask)
         cond_x, mask_x = self.to_x(cond_features), mask.index_select(-1, self.channel_index.to(mask.device))
 
-        def model(x_t: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
-            return self(x_t, steps, cond, cmask, bps, text)
+        last: list[torch.Tensor] = []
 
-        return run_sampler(model, scheduler, (b, t, len(self.channels)), cond_x, mask_x, generator, x0_hook,
-                      device=cond_features.device, progress=progress)
+        def model(x_t: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
+            x0 = self(x_t, steps, cond, cmask, bps, text)
+            if raw_x0 is not None:  # the model's output, before run_sampler replaces the conditions
+                last[:] = [x0.detach().clone(), steps]
+            return x0
+
+        out = run_sampler(model, scheduler, (b, t, len(self.channels)), cond_x, mask_x, generator, x0_hook,
+                          device=cond_features.device, progress=progress)
+        if raw_x0 is not None and last:
+            if isinstance(raw_x0, dict):
+                raw_x0["x0"], raw_x0["t"] = last
+            else:
+                raw_x0.append(last[0])
+        return out
 
 
 class TrajectoryGenerator(Generator):

@@ -161,31 +161,57 @@ class DecHOIPipeline:
         cond[:, -1, OBJ_POS] = goal
         return cond
 
+    def _same_normalization(self) -> bool:
+        return bool(torch.equal(self.tg.feat_lo, self.ag.feat_lo) and torch.equal(self.tg.feat_hi, self.ag.feat_hi))
+
+    def _sample_paths(self, cond: torch.Tensor, bps: torch.Tensor, text_features, scheduler, gen,
+                      tg_x0_hook: Callable | None, progress: bool, network_x0: dict | None) -> torch.Tensor:
+        """The TG's (B, T, 6) paths in the pipeline's (the AG's) normalisation from conditions in that
+        normalisation: when the two checkpoints were normalised with different ranges (``feat_lo`` /
+        ``feat_hi``), the conditions are mapped into the TG's own units (through metres) and its paths back.
+        ``tg_x0_hook`` works in the TG's own units (as :mod:`dechoi_ros.guidance.paths` does).
+        ``network_x0``: receives ``tg`` (the TG's own last-step x0, before condition replacement, in its own
+        normalisation) and ``tg_metric`` (the same in metres, by the TG's own ranges)."""
+        same = self._same_normalization()
+        cond_tg = cond if same else self.tg.normalize(self.ag.denormalize(cond))
+        raw: dict | None = {} if network_x0 is not None else None
+        paths = self.tg.sample(cond_tg, bps, text_features, scheduler, gen, x0_hook=tg_x0_hook, progress=progress,
+                               raw_x0=raw)
+        idx = list(TRAJ_CHANNELS)
+        if raw is not None and "x0" in raw:
+            network_x0["tg"] = raw["x0"]
+            network_x0["tg_metric"] = _denorm_channels(raw["x0"], self.tg, idx)
+        if not same:
+            paths = _norm_channels(_denorm_channels(paths, self.tg, idx), self.ag, idx)
+        return paths
+
     @torch.no_grad()
     def generate_paths(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str | None = None,
                        steps: int | None = None, seed: int = 0, goal_in_metres: bool = False,
                        num_frames: int = WINDOW, text_features=None, tg_x0_hook: Callable | None = None,
-                       progress: bool = False) -> torch.Tensor:
+                       progress: bool = False, network_x0: dict | None = None) -> torch.Tensor:
         """The trajectory generator alone: (B, T, 6) normalised object-centroid + root paths.
 
         The ROS graph runs the two generators in two nodes; this is the first half of
         :meth:`generate` (same inputs, same conditions). The seed drives this call's own
         ``torch.Generator``, so ``generate_paths`` then ``generate(trajectories=...)`` with the
         same seed draws other AG noise than one :meth:`generate` call (deterministic either way).
+        ``network_x0``: a dict that receives the TG's own last-step x0 (see :meth:`generate`).
         """
         start, goal, bps, text_features, _ = self._inputs(start_features, goal_xyz, bps, texts, goal_in_metres,
                                                           text_features)
         gen = torch.Generator(device=self.device).manual_seed(int(seed))
         sampler, steps = self._sampler(sampler, steps)
         cond = self._condition(start, goal, num_frames)
-        return self.tg.sample(cond, bps, text_features, make_sampler(sampler, steps), gen,
-                              x0_hook=tg_x0_hook, progress=progress)
+        return self._sample_paths(cond, bps, text_features, make_sampler(sampler, steps), gen, tg_x0_hook, progress,
+                                  network_x0)
 
     @torch.no_grad()
     def generate(self, start_features, goal_xyz, bps, texts: list[str] | str, sampler: str | None = None,
                  steps: int | None = None, seed: int = 0, trajectories=None, goal_in_metres: bool = False,
                  num_frames: int = WINDOW, text_features=None, ag_x0_hook: Callable | None = None,
-                 progress: bool = False, tg_x0_hook: Callable | None = None) -> dict[str, torch.Tensor]:
+                 progress: bool = False, tg_x0_hook: Callable | None = None,
+                 network_x0: dict | None = None) -> dict[str, torch.Tensor]:
         """Synthesize ``B`` windows.
 
         Args:
@@ -201,6 +227,11 @@ class DecHOIPipeline:
             ag_x0_hook: ``hook(x0, x_t, t) -> x0`` on the AG's x0 estimates (reconstruction guidance).
             tg_x0_hook: the same on the TG's x0 estimates (e.g. the object-at-rest projection of
                 :mod:`dechoi_ros.guidance.paths`); unused when ``trajectories`` are given.
+            network_x0: a dict that receives the networks' own x0 estimates of the last denoising step,
+                before the conditioned entries are replaced (the outputs honour the conditions exactly by
+                construction, these say how close the networks themselves come): ``tg`` (B, T, 6) in the
+                TG's own normalisation and ``tg_metric`` in metres by the TG's own ranges (absent when
+                ``trajectories`` are given), ``ag`` (B, T, 216) normalised and ``ag_metric`` in metres.
         Returns:
             ``features`` (B, T, 216) normalised, ``features_metric`` (B, T, 216) positions in metres,
             ``tg_paths`` (B, T, 6) normalised paths the AG followed.
@@ -213,14 +244,29 @@ class DecHOIPipeline:
 
         cond = self._condition(start, goal, num_frames)
         if trajectories is None:
-            paths = self.tg.sample(cond, bps, text_features, make_sampler(sampler, steps), gen,
-                                  x0_hook=tg_x0_hook, progress=progress)
+            paths = self._sample_paths(cond, bps, text_features, make_sampler(sampler, steps), gen, tg_x0_hook,
+                                       progress, network_x0)
         else:
             paths = torch.as_tensor(trajectories, dtype=torch.float32, device=dev)
             if paths.shape != (b, num_frames, len(TRAJ_CHANNELS)):
                 raise DechoiError(f"trajectories must be ({b}, {num_frames}, 6), got {tuple(paths.shape)}")
         cond[:, :, list(TRAJ_CHANNELS)] = paths
         cond[:, 0] = start  # the start frame wins over a path that disagrees with it
+        raw_ag: dict | None = {} if network_x0 is not None else None
         feats = self.ag.sample(cond, bps, text_features, make_sampler(sampler, steps), gen,
-                               x0_hook=ag_x0_hook, progress=progress)
+                               x0_hook=ag_x0_hook, progress=progress, raw_x0=raw_ag)
+        if raw_ag:
+            network_x0["ag"], network_x0["ag_metric"] = raw_ag["x0"], self.ag.denormalize(raw_ag["x0"])
         return {"features": feats, "features_metric": self.ag.denormalize(feats), "tg_paths": paths}
+
+
+def _denorm_channels(x: torch.Tensor, gen: Generator, idx: list[int]) -> torch.Tensor:
+    """``x`` (..., len(idx)) holding feature channels ``idx`` in ``gen``'s normalisation -> metres."""
+    lo, hi = gen.feat_lo[idx].to(x), gen.feat_hi[idx].to(x)
+    return (x + 1.0) * 0.5 * (hi - lo) + lo
+
+
+def _norm_channels(x: torch.Tensor, gen: Generator, idx: list[int]) -> torch.Tensor:
+    """Inverse of :func:`_denorm_channels`."""
+    lo, hi = gen.feat_lo[idx].to(x), gen.feat_hi[idx].to(x)
+    return (x - lo) / (hi - lo) * 2.0 - 1.0
