@@ -21,3 +21,91 @@ from hypothesis import HealthCheck, settings  # noqa: E402
 settings.register_profile("dev", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("ci", parent=settings.get_profile("dev"), derandomize=True)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+
+# ----------------------------------------------------------------- no process outlives the suite
+# CI reads the suite's output through a pipe and waits for every holder of that pipe to close it: a node,
+# launcher child or bag recorder left running by a failed test would keep CI waiting until its time limit,
+# with no output to say why. pytest becomes a child subreaper (Linux prctl), so orphans of killed parents
+# are re-parented to it, and at the end every process still below it is listed and killed.
+import signal  # noqa: E402
+import time  # noqa: E402
+
+_PR_SET_CHILD_SUBREAPER = 36
+
+
+def _become_subreaper() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: orphans go to init as usual
+        pass
+
+
+def _descendants(root: int) -> list[tuple[int, str]]:
+    """(pid, command line) of every live process below ``root``, read from /proc."""
+    parent: dict[int, int] = {}
+    for entry in os.listdir("/proc") if os.path.isdir("/proc") else []:
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            if fields[0] != "Z":
+                parent[int(entry)] = int(fields[1])
+        except (OSError, IndexError, ValueError):
+            continue
+    found, frontier = [], [root]
+    while frontier:
+        pid = frontier.pop()
+        for child, ppid in parent.items():
+            if ppid == pid:
+                found.append(child)
+                frontier.append(child)
+    out = []
+    for pid in found:
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                out.append((pid, f.read().replace(b"\0", b" ").decode(errors="replace").strip()[:160]))
+        except OSError:
+            continue
+    return out
+
+
+def _kill_leftovers() -> list[str]:
+    left = _descendants(os.getpid())
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid, _ in left:
+            try:
+                os.kill(pid, sig)
+            except OSError:
+                pass
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and _descendants(os.getpid()):
+            time.sleep(0.1)
+    while True:  # reap what was re-parented to us
+        try:
+            if os.waitpid(-1, os.WNOHANG)[0] == 0:
+                break
+        except ChildProcessError:
+            break
+    return [f"{pid} {cmd}" for pid, cmd in left]
+
+
+_LEFTOVERS: list[str] = []
+
+
+def pytest_configure(config) -> None:
+    _become_subreaper()
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    _LEFTOVERS.extend(_kill_leftovers())
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    if _LEFTOVERS:
+        terminalreporter.write_sep("-", f"{len(_LEFTOVERS)} process(es) outlived their tests and were killed")
+        for line in _LEFTOVERS:
+            terminalreporter.write_line(line)
