@@ -54,3 +54,22 @@ def test_epochs_visit_every_window_once_and_validation_is_repeatable(tmp_path):
     assert {tuple(r.flatten()[:5].tolist()) for r in seen} == {tuple(r.flatten()[:5].tolist()) for r in data.features}
     a, b = tr.validate(), tr.validate()
     assert a == b and set(a) == {"loss", "l1", "fk"}
+
+
+def test_a_resumed_run_is_bit_exact(tmp_path):
+    """Four steps in one go and two + a resume to four end with the same weights, EMA, optimizer and RNG."""
+    data, lo, hi = window_tensors(8, frames=16)
+    base = dict(kind="ag", width=16, layers=1, heads=2, batch_size=4, val_batches=1, val_every=2, log_every=2,
+                ckpt_every_minutes=0, dropout=0.1)
+    Trainer(TrainConfig(**base, out_dir=str(tmp_path / "a"), max_steps=4), data, data, random_text_bank(),
+            lo, hi).train(progress=False)
+    Trainer(TrainConfig(**base, out_dir=str(tmp_path / "b"), max_steps=2), data, data, random_text_bank(),
+            lo, hi).train(progress=False)
+    Trainer(TrainConfig(**base, out_dir=str(tmp_path / "b"), max_steps=4), data, data, random_text_bank(),
+            lo, hi).train(resume=True, progress=False)
+    a, b = (torch.load(tmp_path / name / "last.pt", weights_only=True) for name in ("a", "b"))
+    for key in ("model", "ema"):
+        assert a[key].keys() == b[key].keys() and all(torch.equal(a[key][k], b[key][k]) for k in a[key]), key
+    for sa, sb in zip(a["optimizer"]["state"].values(), b["optimizer"]["state"].values()):
+        assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert torch.equal(a["rng"], b["rng"]) and a["step"] == b["step"] == 4

@@ -5,10 +5,12 @@ Examples::
     dechoi train tg --config config/train_tg.yaml --data data_cache/synthetic
     dechoi train ag --config config/train_ag.yaml --resume --max-minutes 60
     dechoi train chois --config config/train_chois.yaml --data data_cache/synthetic
+    dechoi train ag --config config/train_ag.yaml --adversarial --init-weights dechoi_ros/assets/checkpoints/ag.pt
     torchrun --nproc_per_node 2 --no-python dechoi train ag --config config/train_ag.yaml --ddp
 
 A run writes ``last.pt`` (resumable), ``ema.pt`` (shippable EMA weights) and
-``log.jsonl`` (losses) to ``out_dir``; touch ``out_dir/STOP`` to end it cleanly. A folder that already
+``log.jsonl`` (losses) to ``out_dir`` (and ``disc.pt``, the discriminator, with ``--adversarial``); touch
+``out_dir/STOP`` to end it cleanly. A folder that already
 holds a run is refused unless ``--resume`` (continue it) or ``--overwrite`` (delete it and start over).
 """
 from __future__ import annotations
@@ -31,6 +33,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="delete an earlier run in OUT (last.pt, ema.pt, log.jsonl) and start over")
     p.add_argument("--init-from", help="warm start from another run's last.pt (other data; this data's stats)")
+    p.add_argument("--init-weights", metavar="PATH",
+                   help="start a fresh run from a shipped weights file (e.g. dechoi_ros/assets/checkpoints/ag.pt), "
+                        "non-strict: keys that do not fit are listed; this data's normalisation")
+    p.add_argument("--adversarial", action="store_true",
+                   help="contact-aware adversarial training (ag/chois; sets adversarial: true of the config)")
+    p.add_argument("--adv-lambda", type=float_range(0.0, 1.0),
+                   help="weight of the adversarial loss; 0 = the adaptive rule (0.01..0.05)")
     p.add_argument("--max-steps", type=int_range(0, 10**9), help="stop after this many optimizer steps in total")
     p.add_argument("--max-minutes", type=float_range(0.0, 10**6), help="stop after this many minutes of this process")
     p.add_argument("--threads", type=threads_type, help="torch intra-op threads (default: num_threads of the config)")
@@ -49,7 +58,8 @@ def handle(args: argparse.Namespace) -> int:
     from dechoi_ros.training.config import TrainConfig
 
     cfg = TrainConfig.from_yaml(args.config, data_dir=args.data, out_dir=args.out, max_steps=args.max_steps,
-                                max_minutes=args.max_minutes, num_threads=args.threads, seed=args.seed)
+                                max_minutes=args.max_minutes, num_threads=args.threads, seed=args.seed,
+                                adversarial=True if args.adversarial else None, adv_lambda=args.adv_lambda)
     if cfg.kind != args.kind:
         raise DechoiError(f"{args.config} configures a {cfg.kind}, not a {args.kind}")
     if not cfg.data_dir:
@@ -61,6 +71,14 @@ def handle(args: argparse.Namespace) -> int:
     check_run_dir(cfg.out_dir, args.resume, args.overwrite)  # before the data loads
     if args.init_from and not Path(args.init_from).is_file():
         raise DechoiError(f"--init-from {args.init_from}: no such checkpoint")
+    if args.init_from and args.init_weights:
+        raise DechoiError("pass --init-from or --init-weights, not both")
+    if args.init_weights:
+        from dechoi_ros.training.checkpoint import WEIGHTS_FORMAT, load_checkpoint
+
+        if not Path(args.init_weights).is_file():
+            raise DechoiError(f"--init-weights {args.init_weights}: no such weights file")
+        load_checkpoint(args.init_weights, expect=WEIGHTS_FORMAT)  # a wrong file fails before the data loads
     torch.set_num_threads(max(1, cfg.num_threads))
     rank = 0
     if args.ddp:
@@ -68,7 +86,8 @@ def handle(args: argparse.Namespace) -> int:
         rank, _ = init_from_env()
     try:
         summary = run_training(cfg, resume=args.resume, progress=not args.no_progress and rank == 0,
-                               init_from=args.init_from, overwrite=args.overwrite)
+                               init_from=args.init_from, overwrite=args.overwrite,
+                               init_weights=args.init_weights)
     finally:
         if args.ddp:
             from dechoi_ros.training.distributed import shutdown
@@ -79,7 +98,7 @@ def handle(args: argparse.Namespace) -> int:
 
 
 def run_training(cfg, resume: bool = False, progress: bool = True, init_from: str | None = None,
-                 overwrite: bool = False) -> dict:
+                 overwrite: bool = False, init_weights: str | None = None) -> dict:
     """Load data, encode the instructions once, train; the summary of :meth:`Trainer.train`."""
     from pathlib import Path
 
@@ -106,4 +125,5 @@ def run_training(cfg, resume: bool = False, progress: bool = True, init_from: st
         bank.save(bank_path)
     meta = dict(data.meta, text_encoder=cfg.text_encoder, distinct_texts=len(bank.texts))
     trainer = Trainer(cfg, data.train, data.val, bank, data.feat_lo, data.feat_hi, data_meta=meta)
-    return trainer.train(resume=resume, progress=progress, init_from=init_from, overwrite=overwrite)
+    return trainer.train(resume=resume, progress=progress, init_from=init_from, overwrite=overwrite,
+                         init_weights=init_weights)

@@ -16,6 +16,7 @@ LIMITS: dict[str, tuple[type, float | None, float | None]] = {
     "max_steps": (int, 0, 10**9), "max_minutes": (float, 0.0, 10**6), "ckpt_every_minutes": (float, 0.0, 10**6),
     "ckpt_every_steps": (int, 0, 10**9), "val_every": (int, 0, 10**9), "val_batches": (int, 1, 10**4),
     "log_every": (int, 1, 10**9), "seed": (int, 0, 2**32 - 1), "num_threads": (int, 1, 256),
+    "adv_lambda": (float, 0.0, 1.0), "adv_disc_lr": (float, 1e-9, 1.0), "adv_points": (int, 4, 1024),
 }
 
 
@@ -51,6 +52,11 @@ class TrainConfig:
     log_every: int = 10
     seed: int = 0
     num_threads: int = 1
+    # contact-aware adversarial training (ag/chois only; dechoi_ros.training.adversarial)
+    adversarial: bool = False
+    adv_lambda: float = 0.0      # 0: the adaptive rule (0.01..0.05); > 0: this fixed weight of L_G
+    adv_disc_lr: float = 2e-5
+    adv_points: int = 64         # object points the discriminator sees per frame
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -90,6 +96,11 @@ class TrainConfig:
                 rng = f" in [{lo}, {hi}]" if hi is not None else f" >= {lo}"
                 raise DechoiError(f"{source}: {name} must be {want}{rng}, got {value!r}")
             setattr(self, name, kind(value))
+        if not isinstance(self.adversarial, bool):
+            raise DechoiError(f"{source}: adversarial must be true or false, got {self.adversarial!r}")
+        if self.adversarial and self.kind == "tg":
+            raise DechoiError(f"{source}: adversarial training is for the ag or chois (the discriminator judges "
+                              f"hands and feet against the object), not the tg")
         if self.width % self.heads:
             raise DechoiError(f"{source}: width {self.width} must be a multiple of heads {self.heads}")
         if not isinstance(self.loss_weights, dict):

@@ -13,6 +13,11 @@ a lock file (``.dechoi.lock``) keeps two processes out of one folder.
 A run stops at ``max_steps``, after ``max_minutes`` of this process, on SIGTERM,
 or when a file named ``STOP`` appears in ``out_dir``; it always writes a final
 checkpoint and ``ema.pt`` (the shippable EMA weights).
+
+With ``adversarial`` (ag/chois) the generator objective adds ``lambda * L_G`` of the contact-aware
+discriminator on the same batch's x0 estimate, and D takes one Adam step per generator step
+(:mod:`dechoi_ros.training.adversarial`); D, its optimiser and the lambda rule live in ``last.pt`` and D's
+weights also in ``disc.pt``.
 """
 from __future__ import annotations
 
@@ -39,7 +44,7 @@ from dechoi_ros.training.text_bank import TextBank
 
 
 #: The files of a training run in its output folder.
-RUN_FILES = ("last.pt", "ema.pt", "log.jsonl")
+RUN_FILES = ("last.pt", "ema.pt", "log.jsonl", "disc.pt")
 
 
 def check_run_dir(out_dir: str | Path, resume: bool = False, overwrite: bool = False) -> None:
@@ -79,10 +84,11 @@ def ema_with_warmup(max_decay: float):
 
 
 def diffusion_loss(model: Generator, net, scheduler, batch: dict[str, Any], text: TextFeatures,
-                   generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+                   generator: torch.Generator | None = None, return_pred: bool = False):
     """One denoising loss: noise the clean variable at random steps, predict x0, score it.
 
-    ``net`` is the module that runs the denoiser (``model.denoiser`` or its DDP wrapper).
+    ``net`` is the module that runs the denoiser (``model.denoiser`` or its DDP wrapper). ``return_pred``:
+    ``(losses, x0 estimate, clean x0)`` instead of the losses alone (for the adversarial term).
     """
     feats = batch["features"]
     x0 = model.to_x(feats)
@@ -92,6 +98,8 @@ def diffusion_loss(model: Generator, net, scheduler, batch: dict[str, Any], text
     noise = torch.randn(x0.shape, generator=generator)
     x_t = scheduler.add_noise(x0, noise, t)
     pred = net(x_t, t, cond, cmask, batch["bps"], text.tokens, text.mask, text.pooled)
+    if return_pred:
+        return model.loss(pred, x0, batch), pred, x0
     return model.loss(pred, x0, batch)
 
 
@@ -131,6 +139,15 @@ class Trainer:
         self.history: list[dict[str, float]] = []
         self.data_meta = dict(data_meta or {})
         self._stop_signal = False
+        self.adversary = None
+        if config.adversarial:
+            from dechoi_ros.models.discriminator import ContactDiscriminator, DiscriminatorConfig
+            from dechoi_ros.training.adversarial import Adversary
+
+            with torch.random.fork_rng(devices=[]):  # D's own seed: the generator's noise draws stay the same
+                torch.manual_seed(config.seed + 104729)
+                disc = ContactDiscriminator(DiscriminatorConfig(num_points=config.adv_points))
+            self.adversary = Adversary(self.model, disc, config.adv_disc_lr, config.adv_lambda or None)
 
     # ------------------------------------------------------------------ data
     def _order(self, epoch: int) -> torch.Tensor:
@@ -187,6 +204,7 @@ class Trainer:
             "ema": self.ema.state_dict(), "optimizer": self.opt.state_dict(), "step": self.step,
             "epoch": self.epoch, "pos": self.pos, "wall_s": self.wall_s, "history": self.history,
             "rng": torch.get_rng_state(), "data": self.data_meta,
+            **({} if self.adversary is None else {"adversary": self.adversary.state_dict()}),
         }
 
     def save(self) -> Path | None:
@@ -195,6 +213,12 @@ class Trainer:
             return None
         path = atomic_save(self.state(), self.out_dir / "last.pt")
         atomic_save(self.ema_weights(), self.out_dir / "ema.pt")
+        if self.adversary is not None:
+            from dechoi_ros.models.discriminator import discriminator_payload
+
+            atomic_save(discriminator_payload(self.adversary.disc, {
+                "step": self.step, "kind": self.cfg.kind, "lambda": self.adversary.lam.state_dict(),
+                "disc_lr": self.cfg.adv_disc_lr}), self.out_dir / "disc.pt")
         return path
 
     def ema_weights(self, half: bool = False) -> dict[str, Any]:
@@ -217,6 +241,23 @@ class Trainer:
         self.wall_s = float(data["wall_s"])
         self.history = list(data["history"])
         torch.set_rng_state(data["rng"])
+        if "init_weights" in data.get("data", {}):
+            self.data_meta.setdefault("init_weights", data["data"]["init_weights"])
+        self._load_adversary(data, path)
+
+    def _load_adversary(self, data: dict[str, Any], path) -> None:
+        """D, its optimiser and lambda from a checkpoint; a checkpoint without them starts D fresh here."""
+        if self.adversary is None:
+            return
+        if "adversary" not in data:
+            self.history.append({"step": self.step, "wall_s": round(self.wall_s, 1),
+                                 "note": "adversarial training starts here (fresh discriminator)"})
+            return
+        try:
+            self.adversary.load_state_dict(data["adversary"])
+        except (RuntimeError, KeyError, ValueError) as err:
+            raise DechoiError(f"{path}: discriminator state does not fit this config (other adv_points?): "
+                              f"{str(err).splitlines()[0]}") from None
 
     def warm_start(self, path: str | Path) -> None:
         """Continue a run trained on other data: weights, EMA, optimizer, step count and history
@@ -235,6 +276,44 @@ class Trainer:
                                                  "note": "warm start: data changes here"}]
         self.data_meta["warm_start"] = {"from": str(path), "steps": self.step,
                                         "wall_s": round(self.wall_s, 1), "data": data.get("data", {})}
+        self._load_adversary(data, path)
+
+    def init_weights(self, path: str | Path) -> dict[str, list[str]]:
+        """Start a fresh run from a shipped weights file's (EMA) state dict, non-strict: keys that fit are
+        copied into the model and its EMA; missing, unexpected and differently shaped keys are printed (to
+        stderr) and returned. This data's normalisation is kept; the optimizer, step and history start fresh.
+        The checkpoint metadata records the source (``data.init_weights``, path relative to the repo)."""
+        from dechoi_ros.settings import repo_relative
+        from dechoi_ros.training.checkpoint import WEIGHTS_FORMAT, float_state_dict
+
+        data = load_checkpoint(path, expect=WEIGHTS_FORMAT)
+        kind = data.get("kind")
+        if kind != self.cfg.kind and "tg" in (kind, self.cfg.kind):
+            raise DechoiError(f"{path}: weights of a {kind}, training a {self.cfg.kind}")
+        source = float_state_dict(data["state_dict"])
+        own = self.model.state_dict()
+        fits = {k: v for k, v in source.items()
+                if k in own and not k.startswith("feat_") and tuple(v.shape) == tuple(own[k].shape)}
+        report = {
+            "missing": sorted(k for k in own if k not in fits and not k.startswith("feat_")),
+            "unexpected": sorted(k for k in source if k not in own),
+            "mismatched": sorted(k for k in source if k in own and k not in fits and not k.startswith("feat_")),
+        }
+        self.model.load_state_dict(fits, strict=False)
+        with torch.no_grad():
+            for name, value in self.model.state_dict().items():
+                self.ema.module.state_dict()[name].copy_(value)
+        loaded = len(fits)
+        if self.rank == 0:
+            print(f"init weights {repo_relative(path)}: {loaded} of {len(own)} tensors loaded; "
+                  f"missing {len(report['missing'])}, unexpected {len(report['unexpected'])}, "
+                  f"shape mismatch {len(report['mismatched'])}", file=sys.stderr)
+            for key in ("missing", "unexpected", "mismatched"):
+                for name in report[key]:
+                    print(f"  {key}: {name}", file=sys.stderr)
+        self.data_meta["init_weights"] = {"from": repo_relative(path), "kind": kind, "loaded": loaded,
+                                          **{k: v[:200] for k, v in report.items()}}
+        return report
 
     # -------------------------------------------------------------- training
     def _log(self, record: dict[str, Any]) -> None:
@@ -274,12 +353,13 @@ class Trainer:
         atomic_write_text(path, "".join(f"{line}\n" for line in kept))
 
     def train(self, resume: bool = False, progress: bool = True, init_from: str | Path | None = None,
-              overwrite: bool = False) -> dict[str, Any]:
+              overwrite: bool = False, init_weights: str | Path | None = None) -> dict[str, Any]:
         """Run until a stop condition; returns the final step, wall time and losses.
 
         ``resume`` continues ``out_dir/last.pt`` when it exists; otherwise ``init_from``
-        (a ``last.pt`` of a run on other data) warm-starts this one. A folder that holds another run is
-        refused unless ``resume`` or ``overwrite`` (see :func:`check_run_dir`).
+        (a ``last.pt`` of a run on other data) warm-starts this one, or ``init_weights`` (a shipped weights
+        file) gives a fresh run its starting weights (:meth:`init_weights`). A folder that holds another run
+        is refused unless ``resume`` or ``overwrite`` (see :func:`check_run_dir`).
         """
         from dechoi_ros.io_safety import RunLock
 
@@ -288,12 +368,12 @@ class Trainer:
             check_run_dir(self.out_dir, resume, overwrite)
             lock = RunLock(self.out_dir, "training run").acquire()
         try:
-            return self._train(resume, progress, init_from, overwrite)
+            return self._train(resume, progress, init_from, overwrite, init_weights)
         finally:
             if lock is not None:
                 lock.release()
 
-    def _train(self, resume: bool, progress: bool, init_from, overwrite: bool) -> dict[str, Any]:
+    def _train(self, resume: bool, progress: bool, init_from, overwrite: bool, init_weights=None) -> dict[str, Any]:
         last = self.out_dir / "last.pt"
         if self.rank == 0 and overwrite and not (resume and last.is_file()):
             for name in RUN_FILES:
@@ -305,6 +385,8 @@ class Trainer:
             self._truncate_log(0)  # a run that died before its first checkpoint: its records are not this run's
             if init_from is not None:
                 self.warm_start(init_from)
+            elif init_weights is not None:
+                self.init_weights(init_weights)
         if self.rank == 0 and threading_main():
             signal.signal(signal.SIGTERM, self._on_signal)
         self.model.train()
@@ -318,11 +400,22 @@ class Trainer:
                        mininterval=1.0 if sys.stderr.isatty() else 30.0, dynamic_ncols=True)
         running: dict[str, float] = {}
         n_running = 0
+        adv = self.adversary
         while not self._should_stop(started):
             batch = self._next_batch()
-            out = diffusion_loss(self.model, self.net, self.scheduler, batch, self.bank.lookup(batch["text"]))
+            text = self.bank.lookup(batch["text"])
+            if adv is None:
+                out = diffusion_loss(self.model, self.net, self.scheduler, batch, text)
+                objective = out["loss"]
+            else:
+                out, x0_pred, x0 = diffusion_loss(self.model, self.net, self.scheduler, batch, text,
+                                                  return_pred=True)
+                points = adv.points(batch)
+                lam = float(adv.lam)
+                adv_g = adv.generator_loss(x0_pred, x0, batch, points)
+                objective = out["loss"] + lam * adv_g
             self.opt.zero_grad(set_to_none=True)
-            out["loss"].backward()
+            objective.backward()
             for group in self.opt.param_groups:  # linear warm-up, stateless so resume needs nothing
                 group["lr"] = self.cfg.lr * min(1.0, (self.step + 1) / max(1, self.cfg.warmup_steps))
             if self.cfg.grad_clip:
@@ -331,6 +424,11 @@ class Trainer:
             self.ema.update_parameters(self.model)
             self.step += 1
             values = {key: float(value.detach()) for key, value in out.items()}
+            if adv is not None:  # D's step on the same batch, after the generator's
+                values.update(adv_g=float(adv_g.detach()), **adv.discriminator_step(x0_pred, x0, batch, points))
+                bad = [k for k in ("adv_g", "adv_d") if not math.isfinite(values[k])]
+                if bad:
+                    raise FloatingPointError(f"{self.cfg.kind}: {bad[0]} became {values[bad[0]]} at step {self.step}")
             for key, value in values.items():
                 running[key] = running.get(key, 0.0) + value
             n_running += 1
@@ -344,7 +442,10 @@ class Trainer:
                 self.wall_s += now - seg_start
                 seg_start = now
                 rec = {"step": self.step, "wall_s": round(self.wall_s, 1)}
-                rec.update({f"train_{k}": v / n_running for k, v in running.items()})
+                rec.update({(k if k in ("d_real", "d_fake") else f"train_{k}"): v / n_running
+                            for k, v in running.items()})
+                if adv is not None:
+                    rec["adv_lambda"] = float(adv.lam)
                 running, n_running = {}, 0
                 if self.cfg.val_every and self.step % self.cfg.val_every == 0:
                     rec.update({f"val_{k}": v for k, v in self.validate().items()})
