@@ -58,7 +58,60 @@ def test_every_row_and_column_is_finite(result):
     for row in result.rows:
         assert row.num_sequences == 4
         for col, value in zip(COLUMNS, row.display_values()):
-            assert math.isfinite(value), f"{row.method}: {col.header} is {value}"
+            if col.paper or col.field == "F1_vtx":
+                assert math.isfinite(value), f"{row.method}: {col.header} is {value}"
+
+
+#: Which rows have a path network (T_s net) and an AG (T_s AG-obj) of their own.
+_NETWORK_COLUMNS = {"gt": (False, False), "chois": (True, False), "linear": (False, True),
+                    "dechoi": (True, True), "oracle": (False, True)}
+
+
+def test_network_condition_columns_are_measured_where_a_network_predicts(result):
+    """T_s net / T_e net: the path network's own x0 (TG, CHOIS-style); T_s AG-obj: the AG's own object channels;
+    blank for the GT row and wherever the row has no such network; F1_vtx beside F1."""
+    for method, row in zip(METHODS, result.rows):
+        has_net, has_ag = _NETWORK_COLUMNS[method]
+        for name in ("T_s_net", "T_e_net"):
+            assert math.isfinite(getattr(row, name)) == has_net, (method, name)
+        for name in ("T_s_ag", "T_e_ag"):
+            assert math.isfinite(getattr(row, name)) == has_ag, (method, name)
+        if has_net:  # an untrained network does not land on the conditions by itself
+            assert row.T_s_net > 1e-3 and row.T_e_net > 1e-3
+        assert 0.0 <= row.F1_vtx <= 1.0
+    # (the GT row's F1_vtx is below 1 where a GT window has no contact with any vertex: F1 = 0 by convention)
+    md = Path(result.paths["markdown"]).read_text()
+    assert "T_s net [cm]" in md and "T_e AG-obj [cm]" in md and "F1_vtx" in md
+    assert "0 by construction" in md and "R^T (v - c)" in md and "cm per frame" in md
+    csv = Path(result.paths["csv"]).read_text().splitlines()
+    header = csv[0].split(",")
+    assert {"T_s_net_cm", "T_e_net_cm", "T_s_AG-obj_cm", "T_e_AG-obj_cm", "F1_vtx"} <= set(header)
+    gt_cells = dict(zip(header, csv[1].split(",")))
+    assert gt_cells["T_s_net_cm"] == "" and gt_cells["T_s_AG-obj_cm"] == "" and gt_cells["T_s_cm"] != ""
+
+
+def test_network_errors_are_the_tg_and_ag_last_step_estimates(windows, gens):
+    """generate(network_errors=...) on the DecHOI row: the TG's own last-step object path (its own ranges) and the
+    AG's own object channels, at frame 0 / T-1 against the given start / goal."""
+    from dechoi_ros.evaluation.methods import NETWORK_ERROR_KEYS
+
+    errors: dict = {}
+    generate("dechoi", gens, windows.features, windows.bps, windows.text, "ddim", 2, seed=0, network_errors=errors)
+    assert set(errors) == set(NETWORK_ERROR_KEYS)
+    pipe, f = gens.pipe, torch.as_tensor(windows.features)
+    norm = pipe.normalize(f)
+    raw: dict = {}
+    pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], torch.as_tensor(windows.bps), list(windows.text),
+                  sampler="ddim", steps=2, seed=0, text_features=gens.encoder().encode(list(windows.text)),
+                  network_x0=raw)
+    tg = raw["tg_metric"][..., :3]
+    assert np.allclose(errors["T_s_net"], (tg[:, 0] - f[:, 0, OBJ_POS]).norm(dim=-1).numpy(), atol=1e-5)
+    assert np.allclose(errors["T_e_net"], (tg[:, -1] - f[:, -1, OBJ_POS]).norm(dim=-1).numpy(), atol=1e-5)
+    ag = raw["ag_metric"][..., OBJ_POS]
+    assert np.allclose(errors["T_e_ag"], (ag[:, -1] - f[:, -1, OBJ_POS]).norm(dim=-1).numpy(), atol=1e-5)
+    gt_errors: dict = {}
+    generate("gt", gens, windows.features, windows.bps, windows.text, "ddim", 2, seed=0, network_errors=gt_errors)
+    assert all(np.isnan(v).all() for v in gt_errors.values())
 
 
 def test_ground_truth_row_is_exact(result):

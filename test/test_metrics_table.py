@@ -40,7 +40,9 @@ def sphere_sdf(points):
 
 
 def test_table_has_the_papers_16_columns_plus_div():
-    assert [c.header for c in COLUMNS] == PAPER_COLUMNS + ["DIV"]
+    assert [c.header for c in COLUMNS if c.paper] == PAPER_COLUMNS + ["DIV"]
+    assert [c.header for c in COLUMNS if not c.paper] == ["T_s net", "T_e net", "T_s AG-obj", "T_e AG-obj",
+                                                          "F1_vtx"]
     assert list(SEQUENCE_METRICS) == PAPER_COLUMNS[:14]
 
 

@@ -317,4 +317,6 @@ class BodyModel:
 
     def __repr__(self) -> str:
         kind = "mannequin" if self.is_mannequin else "SMPL-X"
-        return f"BodyModel({kind}, {self.path}, gender={self.gender}, vertices={self.num_vertices})"
+        from dechoi_ros.settings import repo_relative
+
+        return f"BodyModel({kind}, {repo_relative(self.path)}, gender={self.gender}, vertices={self.num_vertices})"

@@ -8,7 +8,8 @@ motion whose joint-position channels disagree with its rotations is judged by th
 body it really drives. The object's pose is ``R_t = rel_t R_0`` and its centroid
 ``c_t``; its points are ``s R_t (v - mean v) + c_t`` for the mesh vertices ``v``
 plus dense surface samples (the procedural meshes have large faces, and contact
-is measured to the nearest object point). Every metric is invariant to the yaw and
+is measured to the nearest object point; ``obj_mesh_vertices`` keeps the vertices alone
+for the vertex-only contact F1, ``F1_vtx``, which is lower). Every metric is invariant to the yaw and
 xy offset of the canonical frame, whose floor is still z = 0, so no world transform
 is needed.
 """
@@ -41,6 +42,7 @@ class ObjectGeometry:
     points: np.ndarray        # (N, 3) mesh vertices + surface samples, rest frame
     vertex_mean: np.ndarray   # (3,) the centroid the features use
     sdf: object               # ObjectSDF
+    num_vertices: int = 0     # the first num_vertices points are the mesh vertices (0: unknown)
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -91,7 +93,7 @@ def object_geometry(stem: str, data_dir: str | None = None, sdf_resolution: int 
         mesh = make_object(name, style, seed)
     verts = np.asarray(mesh.vertices, dtype=np.float64)
     points = np.concatenate([verts, surface_points(mesh)], axis=0)
-    return ObjectGeometry(points, verts.mean(axis=0), ObjectSDF(mesh, resolution=sdf_resolution))
+    return ObjectGeometry(points, verts.mean(axis=0), ObjectSDF(mesh, resolution=sdf_resolution), len(verts))
 
 
 def sequence_arrays(features_metric: np.ndarray, meta: dict, geometry: ObjectGeometry, body_model,
@@ -114,6 +116,8 @@ def sequence_arrays(features_metric: np.ndarray, meta: dict, geometry: ObjectGeo
     obj_points = scale * np.matmul(geometry.points[None], rot.transpose(0, 2, 1)) + trans[:, None]  # R_t v
     out = {"joints": np.asarray(joints, np.float64), "obj_vertices": obj_points, "obj_rot": rot,
            "obj_trans": trans, "obj_centroid": centroid, "obj_scale": np.full(len(rot), scale)}
+    if geometry.num_vertices:
+        out["obj_mesh_vertices"] = obj_points[:, :geometry.num_vertices]
     if with_vertices:
         out["vertices"] = body_model.forward(*params, return_vertices=True).vertices
     return out

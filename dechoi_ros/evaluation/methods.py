@@ -15,6 +15,13 @@ the pipeline's (AG) ranges.
 
 All generation is batched; inputs are the normalised start frame and goal of each
 window, exactly what the synthesis API gives the generators.
+
+Condition matching of the networks themselves (``network_errors``): the start frame and
+goal are replaced into every x0 estimate, so the delivered T_s / T_e are 0 by construction;
+the path-planning network's own last-step x0 (the TG for ``dechoi``; the CHOIS-style network's
+object channels for ``chois``; none for the rows given paths) and the AG's own object-position
+channels (the rows the AG generates) are compared with the given start and goal instead,
+each de-normalised with its own network's ranges.
 """
 from __future__ import annotations
 
@@ -76,6 +83,19 @@ def linear_paths_metric(features_metric: np.ndarray) -> np.ndarray:
     return np.concatenate([obj, root], axis=-1)
 
 
+#: Keys of ``generate(network_errors=...)``: the networks' own start / goal errors (m) per window.
+NETWORK_ERROR_KEYS = ("T_s_net", "T_e_net", "T_s_ag", "T_e_ag")
+
+
+def _record(errors: dict[str, np.ndarray], sl: slice, which: str, centroid, gt_metric) -> None:
+    """Store the start / goal errors of one batch's network centroids (B, T, 3) against the given ones."""
+    from dechoi_ros.metrics.condition import start_end_object_errors
+
+    err = start_end_object_errors(centroid.detach().cpu().double().numpy(),
+                                  gt_metric[..., OBJ_POS].detach().cpu().double().numpy())
+    errors[f"T_s_{which}"][sl], errors[f"T_e_{which}"][sl] = err[:, 0], err[:, 1]
+
+
 #: Rows whose motions come from the action generator, so AG guidance can apply to them.
 GUIDED_METHODS = ("linear", "dechoi", "oracle")
 
@@ -84,13 +104,18 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
              sampler: str, steps: int | None, seed: int, batch_size: int = 32,
              progress: Callable[[int], None] | None = None, guidance: dict | None = None,
              rest_offsets: np.ndarray | None = None,
-             on_batch: Callable[[slice, np.ndarray], None] | None = None) -> np.ndarray:
+             on_batch: Callable[[slice, np.ndarray], None] | None = None,
+             network_errors: dict[str, np.ndarray] | None = None, foot_lock=None) -> np.ndarray:
     """Features (N, T, 216) in metres produced by ``method`` for the given ground-truth windows.
 
     ``guidance`` (a dict of :class:`dechoi_ros.guidance.GuidanceConfig` fields, ``{}`` = its
     defaults; None = off) adds the AG reconstruction guidance hook to the rows in
     :data:`GUIDED_METHODS`, with the windows' ``rest_offsets`` (N, 24, 3) when given.
     ``on_batch(slice, features)`` sees each finished batch (to score it while the next is sampled).
+    ``network_errors``: a dict that receives (N,) arrays in metres, NaN where a row has no such network:
+    ``T_s_net`` / ``T_e_net`` (the path network's own last-step x0 object centroid at frame 0 / T-1 against
+    the given start / goal) and ``T_s_ag`` / ``T_e_ag`` (the AG's own object-position channels); see
+    :data:`NETWORK_ERROR_KEYS`.
     """
     reason = gens.missing_reason(method)
     if reason:
@@ -98,6 +123,8 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
     if method not in METHODS:
         raise DechoiError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     gt = np.asarray(features_metric, np.float32)
+    if network_errors is not None:
+        network_errors.update({k: np.full(len(gt), np.nan) for k in NETWORK_ERROR_KEYS})
     if method == "gt":
         out = gt.copy()
         if progress is not None:
@@ -124,10 +151,13 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
             cond[:, 0] = norm[:, 0]
             cond[:, -1, OBJ_POS] = norm[:, -1, OBJ_POS]
             g = torch.Generator().manual_seed(batch_seed)
+            raw: dict | None = {} if network_errors is not None else None
             with torch.no_grad():
                 x = gen.sample(cond, batch_bps, text, make_sampler(sampler, steps), g,
-                               mask=start_goal_mask(norm.shape[1]))
+                               mask=start_goal_mask(norm.shape[1]), raw_x0=raw)
             feats = gen.denormalize(x)
+            if raw:
+                _record(network_errors, sl, "net", gen.denormalize(raw["x0"])[..., OBJ_POS], metric)
         else:
             pipe = gens.pipe
             norm = pipe.normalize(metric)
@@ -144,10 +174,16 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
 
                 offsets = None if rest_offsets is None else torch.as_tensor(np.asarray(rest_offsets[sl], np.float32))
                 tg_hook, hook = make_hooks(pipe, batch_bps, norm[:, 0], dict(guidance), offsets)
+            raw = {} if network_errors is not None else None
             res = pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], batch_bps, list(texts[sl]), sampler=sampler,
                                 steps=steps, seed=batch_seed, trajectories=paths, text_features=text,
-                                ag_x0_hook=hook, tg_x0_hook=tg_hook)
+                                ag_x0_hook=hook, tg_x0_hook=tg_hook, network_x0=raw,
+                                foot_lock=foot_lock if method in GUIDED_METHODS else None)
             feats = res["features_metric"]
+            if raw:
+                if "tg_metric" in raw:
+                    _record(network_errors, sl, "net", raw["tg_metric"][..., :3], metric)
+                _record(network_errors, sl, "ag", raw["ag_metric"][..., OBJ_POS], metric)
         out[sl] = feats.detach().cpu().numpy()
         if progress is not None:
             progress(len(metric))

@@ -22,6 +22,31 @@ from dechoi_ros.errors import DechoiError
 from dechoi_ros.evaluation.methods import GUIDED_METHODS, METHODS, Generators, generate
 from dechoi_ros.evaluation.options import load_options
 from dechoi_ros.evaluation.testset import TestWindows
+from dechoi_ros.settings import repo_relative
+
+#: What the table notes say about the metrics (written under every table; see dechoi_ros/metrics).
+METRIC_NOTES: tuple[str, ...] = (
+    "T_s / T_e (delivered) are 0 by construction: the start frame and the goal centroid are conditions, replaced "
+    "into the x0 estimate at every denoising step and into the final sample. T_s net / T_e net are the "
+    "path-planning network's own last-step x0 estimate before that replacement (DecHOI: the TG's object-centroid "
+    "path; CHOIS-style: that network's object channels), de-normalised with that network's own ranges: object "
+    "centroid at frame 0 vs the given start, at frame T-1 vs the goal; blank for the rows given paths (GT, "
+    "oracle, linear). T_s AG-obj / T_e AG-obj: the same for the action generator's own object-position channels "
+    "(the rows the AG generates; those channels are always replaced by the given paths).",
+    "Contact (C_prec, C_rec, F1, C_%): a hand joint closer than 5 cm to the object, measured on the mesh vertices "
+    "plus area-uniform surface samples (our procedural meshes have large faces); F1_vtx is the F1 on the mesh "
+    "vertices alone, as CHOIS measures it, and is much lower on these meshes.",
+    "P_hand / P_body: mean depth of the body vertices inside the object, each vertex mapped to the object's rest "
+    "frame by the inverse pose R^T (v - c) / s (dechoi_ros/metrics/penetration.py). CHOIS's reported hand "
+    "penetration (compute_hand_penetration_metric) maps by R (v - c), the forward rotation, which is a bug for "
+    "any rotated object; its compute_collision (R^T, depths over 4 cm only) is not the reported metric and is "
+    "never called.",
+    "H_feet: floor from static toe samples clustered by DBSCAN (eps 0.5 cm, min 3), the lowest cluster's median; "
+    "DBSCAN noise samples are left out (CHOIS counts noise as one more cluster), and a window with no static toe "
+    "(or only noise) takes its minimum toe height (CHOIS returns 0). FS (foot sliding) is in cm per frame: "
+    "CHOIS's weighted horizontal foot displacement summed and divided by T, which its code reports x1000 (mm "
+    "per frame).",
+)
 
 
 @dataclass
@@ -48,6 +73,8 @@ class TableConfig:
     workers: int = 1                     # metric worker processes (spawn) scoring while the next batch samples
     guidance: Any = False                # AG reconstruction guidance on linear/dechoi/oracle: false, true or
                                          # a mapping of dechoi_ros.guidance.GuidanceConfig fields
+    foot_lock: Any = False               # foot planting after sampling on linear/dechoi/oracle: false, true or a
+                                         # mapping of dechoi_ros.synthesis.foot_lock.FootLockConfig fields
     out_dir: str = "docs/results"
     notes: list[str] = field(default_factory=list)  # extra lines stated under the table (e.g. the data's origin)
 
@@ -61,7 +88,21 @@ class TableConfig:
         if isinstance(cfg.workers, bool) or not isinstance(cfg.workers, int) or cfg.workers < 1:
             raise DechoiError(f"{path}: workers must be a positive integer, got {cfg.workers!r}")
         cfg.guidance_options()  # fail now, with one line, on a bad guidance setting
+        cfg.foot_lock_options()
         return cfg
+
+    def foot_lock_options(self):
+        """The :class:`~dechoi_ros.synthesis.foot_lock.FootLockConfig` for :func:`generate` (None = off)."""
+        from dechoi_ros.synthesis.foot_lock import FootLockConfig
+
+        f = self.foot_lock
+        if f is None or f is False:
+            return None
+        if f is True:
+            return FootLockConfig()
+        if not isinstance(f, dict):
+            raise DechoiError(f"evaluation foot_lock must be false, true or a mapping of settings, got {f!r}")
+        return FootLockConfig.from_dict(f)
 
     def guidance_options(self) -> dict | None:
         """The guidance settings for :func:`generate` (None = off), validated against GuidanceConfig."""
@@ -112,15 +153,17 @@ def load_generators(cfg: TableConfig, text_encoder=None) -> tuple[Generators, di
             text_encoder = get_text_encoder(ag_meta.get("train_config", {}).get("text_encoder", "minilm"))
         pipe = DecHOIPipeline(tg, ag, text_encoder, {"tg": tg_meta, "ag": ag_meta})
         for key, path, meta in (("tg", tg_path, tg_meta), ("ag", ag_path, ag_meta)):
-            loaded[key] = f"{path} (step {meta.get('step', '?')}, {float(meta.get('wall_s', 0)) / 60:.0f} min)"
+            loaded[key] = (f"{repo_relative(path)} (step {meta.get('step', '?')}, "
+                           f"{float(meta.get('wall_s', 0)) / 60:.0f} min)")
     else:
-        missing["dechoi"] = f"no DecHOI weights at {tg_path} and {ag_path}"
+        missing["dechoi"] = f"no DecHOI weights at {repo_relative(tg_path)} and {repo_relative(ag_path)}"
     chois = None
     chois_path = Path(cfg.chois) if cfg.chois else base / "chois.pt"
     chois_encoder = None
     if chois_path.is_file():
         chois, meta = load_generator(chois_path)
-        loaded["chois"] = f"{chois_path} (step {meta.get('step', '?')}, {float(meta.get('wall_s', 0)) / 60:.0f} min)"
+        loaded["chois"] = (f"{repo_relative(chois_path)} (step {meta.get('step', '?')}, "
+                           f"{float(meta.get('wall_s', 0)) / 60:.0f} min)")
         chois_name = meta.get("train_config", {}).get("text_encoder", "minilm")
         if text_encoder is None or getattr(text_encoder, "name", chois_name) != chois_name:
             from dechoi_ros.text import get_text_encoder
@@ -129,7 +172,7 @@ def load_generators(cfg: TableConfig, text_encoder=None) -> tuple[Generators, di
             if text_encoder is None:
                 text_encoder = chois_encoder
     else:
-        missing["chois"] = (f"no CHOIS-style weights at {chois_path}: train them with "
+        missing["chois"] = (f"no CHOIS-style weights at {repo_relative(chois_path)}: train them with "
                             "`dechoi train chois --config config/train_chois.yaml` and export the run")
     return Generators(pipe, chois, text_encoder, chois_encoder), loaded, missing
 
@@ -171,9 +214,11 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
         gens, loaded, missing = load_generators(cfg)
     if evaluator is None:
         evaluator, ev_meta = load_evaluator(cfg.evaluator or None)
-        loaded["evaluator"] = f"{cfg.evaluator or EVALUATOR_PATH} (step {ev_meta.get('best', {}).get('step', '?')})"
+        loaded["evaluator"] = (f"{repo_relative(cfg.evaluator or EVALUATOR_PATH)} "
+                               f"(step {ev_meta.get('best', {}).get('step', '?')})")
     body_model = BodyModel.load(cfg.body_model or None)
     guidance = cfg.guidance_options()
+    foot_lock = cfg.foot_lock_options()
     text_emb = embed_texts(evaluator, windows.text)  # the evaluator reads MiniLM, whatever the generators use
 
     rows, notes, per_seq, timings = [], [], {}, {}
@@ -206,12 +251,14 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
 
                 # in-process scoring happens inside on_batch, so generate's wall time includes it
                 t_score0 = time.time()
+                net_err: dict[str, np.ndarray] = {}
                 generate(method, gens, windows.features, windows.bps, windows.text, cfg.sampler, cfg.steps,
                                 seed, cfg.batch_size, progress=bar.update, guidance=guide,
-                                rest_offsets=windows.rest_offsets, on_batch=score)
+                                rest_offsets=windows.rest_offsets, on_batch=score, foot_lock=foot_lock,
+                                network_errors=None if method == "gt" else net_err)
                 t1 = time.time()
                 scored = scorer.collect(bar.update)
-                res = [r[0] for r in scored]
+                res = [dict(r[0], **{k: float(v[i]) for k, v in net_err.items()}) for i, r in enumerate(scored)]
                 joints = np.stack([r[1] for r in scored])
                 for r in scored:
                     for k in row_stage:
@@ -242,7 +289,8 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
         "data": windows.source, "windows": len(windows), "methods": cfg.methods, "loaded": loaded,
         "sampler": cfg.sampler, "steps": cfg.steps, "seeds": cfg.seeds, "wall_s": round(wall, 1),
         "timings": timings, "stage_cpu_s": {k: round(v, 1) for k, v in stage.items()}, "workers": scorer.workers,
-        "guidance": guidance, "batch_size": cfg.batch_size, "body_model": repr(body_model),
+        "guidance": guidance, "foot_lock": None if foot_lock is None else foot_lock.to_dict(),
+        "batch_size": cfg.batch_size, "body_model": repr(body_model),
         "torch_threads": torch.get_num_threads(),
         "python": platform.python_version(), "config": asdict(cfg), "command": command,
     }
@@ -262,6 +310,7 @@ def _describe(info: dict[str, Any]) -> list[str]:
              "(one sample per window and seed; feature metrics averaged over seeds).",
              "Metrics on body-model output (" + info["body_model"] + "); distances in cm; R_prec top-3 in batches "
              "of 32 (mean of 10 shufflings), FID against the GT row's evaluator features, DIV over 300 pairs.",
+             *METRIC_NOTES,
              f"Wall time: {info['wall_s'] / 60:.1f} min in total on this machine ({info['torch_threads']} torch thread "
              f"sampling in batches of {info['batch_size']}, {info['workers']} metric worker process(es)); per row "
              + ", ".join(f"{m}: {t['wall_s']:.0f} s (sampling {t['generate_s']:.0f} s)" for m, t in info["timings"].items())
@@ -271,6 +320,10 @@ def _describe(info: dict[str, Any]) -> list[str]:
     lines.append("Guidance: none." if not g else
                  f"Guidance: AG reconstruction guidance on the {', '.join(GUIDED_METHODS)} rows "
                  f"(dechoi_ros.guidance, {', '.join(f'{k}={v}' for k, v in g.items())}).")
+    fl = info.get("foot_lock")
+    lines.append("Foot planting: none (the AG's legs as sampled)." if not fl else
+                 f"Foot planting after sampling on the {', '.join(GUIDED_METHODS)} rows (dechoi_ros/synthesis/"
+                 f"foot_lock.py, {', '.join(f'{k}={v}' for k, v in fl.items())}); the CHOIS-style row has none.")
     for key, value in info["loaded"].items():
         lines.append(f"Weights {key}: {value}.")
     if info.get("command"):

@@ -15,6 +15,7 @@ import numpy as np
 from dechoi_ros.data.layout import FEATURE_DIM, POSITION_CHANNELS
 from dechoi_ros.errors import DataFileError
 from dechoi_ros.evaluation.windows import dequantize_series, quantize_series, read_npz
+from dechoi_ros.settings import repo_relative
 
 TESTSET_FORMAT = "dechoi-eval-windows-1"
 _ARRAYS = ("features", "bps", "betas", "trans2joint", "obj_rot0", "obj_scale")
@@ -73,7 +74,7 @@ class TestWindows:
 
         c = load_window_cache(data_dir, split, mode)
         return cls(**{k: c[k] for k in _ARRAYS}, **{k: list(c[k]) for k in _STRINGS}, data_dir=str(data_dir),
-                   source=f"{data_dir} ({split}, {mode} windows)",
+                   source=f"{repo_relative(data_dir)} ({split}, {mode} windows)",
                    rest_offsets=c["rest_offsets"] if "rest_offsets" in c else None)
 
     # ------------------------------------------------------------------ fixture file

@@ -5,7 +5,7 @@ table writers report centimetres as the paper does.
 """
 from dechoi_ros.metrics.accuracy import (mpjpe, object_rotation_error, object_translation_error,
                                          root_translation_error)
-from dechoi_ros.metrics.condition import start_end_object_error
+from dechoi_ros.metrics.condition import start_end_object_error, start_end_object_errors
 from dechoi_ros.metrics.contact import (contact_labels, contact_percent, contact_precision_recall_f1,
                                         hand_object_distance)
 from dechoi_ros.metrics.features import diversity, fid, r_precision
@@ -21,5 +21,6 @@ __all__ = [
     "evaluate_sequence", "fid", "floor_height", "foot_sliding", "format_markdown",
     "hand_object_distance", "mpjpe", "object_rotation_error", "object_translation_error",
     "penetration", "penetration_sums", "penetrations", "r_precision", "root_translation_error", "start_end_object_error",
+    "start_end_object_errors",
     "to_cm", "write_csv", "write_markdown",
 ]

@@ -1,4 +1,11 @@
-"""Hand-object contact labels and their precision, recall, F1 and percentage (CHOIS settings)."""
+"""Hand-object contact labels and their precision, recall, F1 and percentage (CHOIS settings).
+
+Which object points the hands are measured to is the caller's choice. CHOIS uses the mesh
+vertices. The evaluation here (:mod:`dechoi_ros.evaluation.geometry`) uses the mesh vertices
+plus area-uniform surface samples, because the procedural meshes have large faces: a hand on
+the middle of a face can be over 5 cm from every vertex. The tables also state ``F1_vtx``,
+the F1 on the mesh vertices alone, which is much lower on these meshes.
+"""
 from __future__ import annotations
 
 import numpy as np

@@ -7,10 +7,17 @@ Definitions (all in metres, z up):
 * The heights of all static toe samples (both toes pooled) are clustered in 1D with
   ``sklearn.cluster.DBSCAN(eps=0.005, min_samples=3)``; the floor is the median height of
   the cluster whose median is lowest. ``H_feet`` is that floor height relative to z = 0.
-* Fallback (documented difference from CHOIS): when there are no static samples, or DBSCAN
-  labels every sample as noise, the floor is the minimum toe height over the sequence.
-  CHOIS returns 0.0 without static samples and treats DBSCAN noise as one more cluster;
-  the minimum toe height is a floor the feet actually reach, so it is the better estimate.
+* DBSCAN noise (documented difference from CHOIS): samples DBSCAN labels as noise (-1)
+  belong to no cluster and are left out. CHOIS loops over ``np.unique(labels)``, which
+  includes -1, so its noise samples form one more "cluster" whose median can become the
+  floor (e.g. a few low, isolated static samples).
+* Fallback (documented difference from CHOIS): when there are no static samples (a window
+  with no static toe, e.g. walking throughout), or DBSCAN labels every sample as noise, the
+  floor is the minimum toe height over the sequence. CHOIS returns 0.0 without static
+  samples, i.e. it assumes the true floor; the minimum toe height is a floor the feet
+  actually reach, so it is the better estimate of a generated motion's own floor.
+* Units: ``foot_sliding`` returns metres per frame; the tables show FS in **cm per frame**
+  (CHOIS's code multiplies the same quantity by 1000: mm per frame).
 """
 from __future__ import annotations
 
@@ -59,7 +66,7 @@ def floor_height(toe_positions: np.ndarray) -> float:
 
 
 def foot_sliding(joints: np.ndarray, floor_z: float) -> float:
-    """Foot sliding FS (m per frame) of joints (T, 24, 3) over a floor at ``floor_z``.
+    """Foot sliding FS (m per frame; reported in cm per frame) of joints (T, 24, 3) over a floor at ``floor_z``.
 
     For each of the ankles (7, 8; H = 0.08 m) and toes (10, 11; H = 0.04 m), with heights
     ``z_t = p_t.z - floor_z`` and horizontal displacements ``d_t = ||p_{t+1}.xy - p_t.xy||``::

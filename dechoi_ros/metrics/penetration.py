@@ -112,9 +112,14 @@ def penetration(body_vertices: np.ndarray, obj_rot: np.ndarray | None, obj_trans
 
         P = mean_{t, v in vertex_index} |min(s_t * sdf(x_tv), 0)|
 
-    (the distance is scaled back to world metres by ``s_t``, as CHOIS does). This is the
-    issue's definition; CHOIS' released ``compute_collision`` instead averages only depths
-    over 4 cm in frames that have them, which hides shallow penetration. P_hand uses
+    (the distance is scaled back to world metres by ``s_t``). The rest-frame mapping is the
+    inverse pose, ``R_t^T (p - t_t)``. The penetration CHOIS reports
+    (``compute_hand_penetration_metric`` of its trainer) maps ``R_t (p - c_t)`` instead, the
+    forward rotation, which is a bug: it is right only for an unrotated (or 180-degree-symmetric)
+    object, and for a rotated one it queries the SDF at the wrong points. CHOIS' ``compute_collision``
+    in ``evaluation_metrics.py`` (the inverse mapping, but only depths over 4 cm, averaged over the
+    frames that have them) is not the metric CHOIS reports and is never called, so it is not the
+    reference to compare with. Ours is the mean depth over all frames and vertices. P_hand uses
     the hand vertex indices, P_body all vertices (``vertex_index=None``). For a scene SDF
     (P_o->s, P_h->s) pass ``obj_rot=None, obj_trans=None`` (identity pose). ``bounds``: see
     :func:`penetration_sums` (a box outside which the SDF is non-negative, to skip far points).

@@ -47,6 +47,11 @@ def evaluate_sequence(pred: Mapping[str, np.ndarray], gt: Mapping[str, np.ndarra
     ``hand_vertex_index``). ``sdf_fn`` is the object's SDF in its rest frame; ``sdf_bounds``
     an optional rest-frame box outside which ``sdf_fn`` is never negative (vertices outside it are
     skipped); P_hand and P_body come from one SDF pass over all vertices.
+    Contact is measured to ``obj_vertices`` (in the evaluation: mesh vertices plus area-uniform
+    surface samples, :mod:`dechoi_ros.evaluation.geometry`); when both sides also hold
+    ``obj_mesh_vertices`` (the mesh vertices alone), the result has ``F1_vtx``, the contact F1
+    with those alone (CHOIS measures on mesh vertices; on our large-faced procedural meshes
+    a hand on a face far from any vertex is missed there, so ``F1_vtx`` is much lower).
     Evaluating ``gt`` against itself gives the ground-truth reference row.
     """
     _check(pred, "pred")
@@ -65,6 +70,10 @@ def evaluate_sequence(pred: Mapping[str, np.ndarray], gt: Mapping[str, np.ndarra
     gt_lab = contact_labels(gj[:, hands], gt["obj_vertices"], contact_threshold)
     out["C_prec"], out["C_rec"], out["F1"] = contact_precision_recall_f1(pred_lab, gt_lab)
     out["C_%"] = contact_percent(pred_lab)
+    if "obj_mesh_vertices" in pred and "obj_mesh_vertices" in gt:
+        pred_v = contact_labels(pj[:, hands], pred["obj_mesh_vertices"], contact_threshold)
+        gt_v = contact_labels(gj[:, hands], gt["obj_mesh_vertices"], contact_threshold)
+        out["F1_vtx"] = contact_precision_recall_f1(pred_v, gt_v)[2]
     out["P_hand"] = out["P_body"] = float("nan")
     verts = pred.get("vertices")
     if verts is not None and sdf_fn is not None:

@@ -2,6 +2,13 @@
 
 Rows hold SI values (metres, fractions); the writers convert distances to centimetres,
 the unit the paper reports them in.
+
+Beside the paper's columns (``Column.paper`` False): ``T_s net`` / ``T_e net``, the start and
+goal errors of the path-planning network's own last-step x0 estimate (before the conditions
+are replaced; the delivered T_s / T_e are 0 by construction, since start and goal are
+conditions replaced at every denoising step), ``T_s AG-obj`` / ``T_e AG-obj``, the same for
+the action generator's own object-position channels, and ``F1_vtx``, the contact F1 with the
+object's mesh vertices only (``F1`` uses the vertices plus area-uniform surface samples).
 """
 from __future__ import annotations
 
@@ -24,16 +31,26 @@ class Column:
     unit: str
     better: str  # "lower", "higher" or "" (reference, e.g. H_feet close to the GT)
     digits: int
+    paper: bool = True  # one of the paper's Table 1 columns (False: our diagnostic columns)
+
+    @property
+    def csv_header(self) -> str:
+        return self.header.replace(" ", "_") + (f"_{self.unit}" if self.unit else "")
 
 
 COLUMNS: tuple[Column, ...] = (
     Column("T_s", "T_s", CM_PER_M, "cm", "lower", 2),
     Column("T_e", "T_e", CM_PER_M, "cm", "lower", 2),
+    Column("T_s_net", "T_s net", CM_PER_M, "cm", "lower", 2, paper=False),
+    Column("T_e_net", "T_e net", CM_PER_M, "cm", "lower", 2, paper=False),
+    Column("T_s_ag", "T_s AG-obj", CM_PER_M, "cm", "lower", 2, paper=False),
+    Column("T_e_ag", "T_e AG-obj", CM_PER_M, "cm", "lower", 2, paper=False),
     Column("H_feet", "H_feet", CM_PER_M, "cm", "", 2),
-    Column("FS", "FS", CM_PER_M, "cm", "lower", 3),
+    Column("FS", "FS", CM_PER_M, "cm", "lower", 3),  # cm per frame
     Column("C_prec", "C_prec", 1.0, "", "higher", 3),
     Column("C_rec", "C_rec", 1.0, "", "higher", 3),
     Column("F1", "F1", 1.0, "", "higher", 3),
+    Column("F1_vtx", "F1_vtx", 1.0, "", "higher", 3, paper=False),
     Column("C_pct", "C_%", 1.0, "", "", 3),
     Column("P_hand", "P_hand", CM_PER_M, "cm", "lower", 3),
     Column("P_body", "P_body", CM_PER_M, "cm", "lower", 3),
@@ -55,11 +72,16 @@ class Table1Row:
     method: str
     T_s: float = math.nan
     T_e: float = math.nan
+    T_s_net: float = math.nan   # the path network's own last-step x0 (TG; the CHOIS-style network's object)
+    T_e_net: float = math.nan
+    T_s_ag: float = math.nan    # the AG's own object-position channels, before replacement
+    T_e_ag: float = math.nan
     H_feet: float = math.nan
     FS: float = math.nan
     C_prec: float = math.nan
     C_rec: float = math.nan
     F1: float = math.nan
+    F1_vtx: float = math.nan    # contact F1 on the object's mesh vertices only
     C_pct: float = math.nan
     P_hand: float = math.nan
     P_body: float = math.nan
@@ -124,13 +146,12 @@ def write_markdown(rows: Sequence[Table1Row], path: str | Path, title: str | Non
 
 
 def write_csv(rows: Sequence[Table1Row], path: str | Path) -> Path:
-    """Write rows as CSV with unit-suffixed headers (``T_s_cm``), full precision, empty = NaN."""
+    """Write rows as CSV with unit-suffixed headers (``T_s_cm``, ``T_s_net_cm``), full precision, empty = NaN."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "num_sequences"]
-                        + [c.header + (f"_{c.unit}" if c.unit else "") for c in COLUMNS])
+        writer.writerow(["method", "num_sequences"] + [c.csv_header for c in COLUMNS])
         for row in rows:
             writer.writerow([row.method, row.num_sequences]
                             + ["" if math.isnan(v) else repr(float(v)) for v in row.display_values()])
