@@ -95,6 +95,24 @@ def repo_relative(path: str | os.PathLike) -> str:
     return text
 
 
+def repo_relative_text(text: str) -> str:
+    """Free text (a command line, a note) with every absolute path inside the checkout written relative to it
+    and every path in the temporary folder as ``<tmp>/...``, as :func:`repo_relative` writes one path."""
+    import re
+    import tempfile
+
+    if not text:
+        return text
+    roots = [(str(REPO_DIR), "")]
+    for tmp in {os.path.abspath(tempfile.gettempdir()), "/tmp"}:
+        roots.append((tmp, TMP_PLACEHOLDER + "/"))
+    # longest roots first, so a checkout inside /tmp is made relative, not <tmp>/...
+    for root, repl in sorted(roots, key=lambda r: -len(r[0])):
+        pattern = re.compile(r"(?<![\w./-])" + re.escape(root.rstrip("/")) + r"(?:/|(?=[^\w.-])|$)")
+        text = pattern.sub(lambda m, r=repl: r if m.group(0).endswith("/") else (r.rstrip("/") or "."), text)
+    return text
+
+
 def smplx_model_path() -> Path | None:
     """A user's real SMPL-X model file, if ``$DECHOI_SMPLX_MODEL`` names one."""
     env = os.environ.get(SMPLX_MODEL_ENV)

@@ -50,3 +50,15 @@ def test_edge_cases():
     assert repo_relative("") == ""
     assert repo_relative(REPO_DIR / "a" / ".." / "b.pt") == "b.pt"
     assert repo_relative(Path(tempfile.gettempdir())) in (TMP_PLACEHOLDER, ".")
+
+
+@settings(max_examples=40, deadline=None)
+@given(_parts, _parts)
+def test_paths_inside_free_text_are_made_relative(inside, in_tmp):
+    from dechoi_ros.settings import repo_relative_text
+
+    a, b = REPO_DIR.joinpath(*inside), Path("/tmp").joinpath(*in_tmp)
+    text = f"dechoi train --data {a} --out {b} --other /opt/x{REPO_DIR}"
+    out = repo_relative_text(text)
+    assert out == f"dechoi train --data {'/'.join(inside)} --out <tmp>/{'/'.join(in_tmp)} --other /opt/x{REPO_DIR}"
+    assert repo_relative_text(f"cd {REPO_DIR} && ls") == "cd . && ls"
