@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from dechoi_ros.evaluation.train_evaluator import EvaluatorTrainConfig
+from dechoi_ros.settings import repo_relative, repo_relative_text
 
 
 def _fmt(v: Any) -> str:
@@ -30,7 +31,8 @@ def write_model_card(cfg: EvaluatorTrainConfig, summary: dict[str, Any], sanity:
     table += [f"| {h['step']} | {h['loss']:.4f} | {h['val_r_precision']:.3f} | {h['temperature']:.4f} | {h['minutes']} |"
               for h in hist]
     sanity_lines = [f"| {k} | {_fmt(v)} |" for k, v in sanity.items()]
-    warm = f"\n- warm start: from `{cfg.init_from}` (its config and input statistics kept)" if cfg.init_from else ""
+    warm = (f"\n- warm start: from `{repo_relative(cfg.init_from)}` (its config and input statistics kept)"
+            if cfg.init_from else "")
     text = f"""# Motion-text evaluator (R_prec, FID, DIV) - dechoi_ros shipped weights
 
 - file: `{Path(cfg.out).name}` (`dechoi_ros.models.evaluator.load_evaluator()`; `torch.load(weights_only=True)`),
@@ -41,14 +43,14 @@ def write_model_card(cfg: EvaluatorTrainConfig, summary: dict[str, Any], sanity:
   both L2-normalised, {model.config.embed_dim}-d. Config: `{json.dumps(model.config.to_dict())}`
 - loss: symmetric multi-positive InfoNCE (learned temperature); pairs whose instructions are the same
   action on the same object (same template or a paraphrase of it) are positives, not false negatives
-- data: `{summary['data_dir']}`, training subjects except {cfg.val_subjects} ({summary['train_windows']} stride-30
+- data: `{repo_relative_text(str(summary['data_dir']))}`, training subjects except {cfg.val_subjects} ({summary['train_windows']} stride-30
   windows), validation on subject(s) {cfg.val_subjects} ({summary['val_windows']} windows);
   {summary['distinct_texts']} distinct instructions in {summary['groups']} groups; test subjects never seen
 - optimisation: AdamW lr {cfg.lr} (warm-up + cosine), weight decay {cfg.weight_decay}, batch {cfg.batch_size},
   joint jitter {cfg.noise_std} m, seed {cfg.seed}, {cfg.num_threads} torch thread(s)
 - run: {summary['steps_run']} steps in {summary['wall_minutes']} min (shared 2-core CPU); shipped weights = best
   validation R-precision, step {summary['best']['step']} (val R_prec {_fmt(summary['best']['val_r_precision'])})
-- command: `{summary.get('command') or summary.get('argv')}`{warm}
+- command: `{repo_relative_text(str(summary.get('command') or summary.get('argv')))}`{warm}
 
 ## Sanity figures of the shipped weights (test subjects, first window of each test sequence)
 

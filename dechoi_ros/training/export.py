@@ -9,6 +9,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from dechoi_ros.settings import repo_relative, repo_relative_text
 from dechoi_ros.training.checkpoint import WEIGHTS_FORMAT, atomic_save, float_state_dict, load_checkpoint, weights_payload
 
 NAMES = {"tg": "Trajectory generator (TG)", "ag": "Action generator (AG)",
@@ -41,8 +42,26 @@ def loss_table(history: list[dict[str, Any]], every: int = 1) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: Metadata keys holding a file or folder path (written relative to the repository, see :func:`relative_meta`).
+PATH_KEYS = ("data_dir", "init_from", "out_dir", "run_dir", "resume_from", "path")
+
+
+def relative_meta(value: Any) -> Any:
+    """``value`` (nested dicts / lists of a checkpoint's ``meta``) with every path under :data:`PATH_KEYS`
+    written by :func:`~dechoi_ros.settings.repo_relative`, so shipped files do not name the machine that made
+    them (``/work/...``, ``/tmp/...``)."""
+    if isinstance(value, dict):
+        return {k: (repo_relative(v) if k in PATH_KEYS and isinstance(v, str) and v else relative_meta(v))
+                for k, v in value.items()}
+    if isinstance(value, list):
+        return [relative_meta(v) for v in value]
+    if isinstance(value, str):  # commands and notes: absolute checkout / temp paths inside the text
+        return repo_relative_text(value)
+    return value
+
+
 def model_card(kind: str, payload: dict[str, Any], command: str, extra: str = "") -> str:
-    meta = payload["meta"]
+    meta = relative_meta(payload["meta"])
     cfg = meta.get("train_config", {})
     den = payload["config"]["denoiser"]
     params = sum(v.numel() for v in payload["state_dict"].values())
@@ -67,7 +86,7 @@ def model_card(kind: str, payload: dict[str, Any], command: str, extra: str = ""
 - steps: {meta.get('step')}; wall time: {meta.get('wall_s')} s ({float(meta.get('wall_s', 0)) / 60:.1f} min) on a shared 2-core CPU,
   {cfg.get('num_threads')} torch thread(s)
 - data: {json.dumps(data)}
-{warm_line}- command: `{command}`
+{warm_line}- command: `{repo_relative_text(command)}`
 
 ## Losses (train = running mean since the previous record; val = EMA weights, fixed windows/steps/noise; val_raw = raw weights)
 
@@ -85,7 +104,8 @@ def export_run(run_dir: str | Path, dest_dir: str | Path, command: str, half: bo
     """Copy ``run_dir/ema.pt`` to ``dest_dir/<kind>.pt`` (optionally fp16) and write the card."""
     src = load_checkpoint(Path(run_dir) / "ema.pt", expect=WEIGHTS_FORMAT)
     kind = src["kind"]
-    payload = weights_payload(kind, src["config"], float_state_dict(src["state_dict"]), src["meta"], half=half)
+    payload = weights_payload(kind, src["config"], float_state_dict(src["state_dict"]), relative_meta(src["meta"]),
+                              half=half)
     payload["half"] = half
     dest = Path(dest_dir)
     pt = atomic_save(payload, dest / f"{kind}.pt")
