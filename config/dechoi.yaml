@@ -9,6 +9,7 @@
     steps: 0                  # 0 = that sampler's measured step count
     seed: 0
     guidance: true
+    foot_lock: true           # plant the feet after sampling (plants, lifted steps, leg IK)
     max_goal_distance: 2.3    # m: farther goals are refused (send them to dynaplan's 'goal')
     max_human_distance: 3.5   # m
     max_stamp_age_s: 0.0      # 0 = accept any stamp age
@@ -21,6 +22,7 @@
     steps: 0
     seed: 0
     guidance: true
+    foot_lock: true           # plant the feet after sampling (plants, lifted steps, leg IK)
     max_goal_distance: 2.3
     max_human_distance: 3.5
     max_stamp_age_s: 0.0

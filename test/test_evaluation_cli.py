@@ -35,11 +35,16 @@ def test_speed_and_guidance_options_parse():
     assert parser.parse_args(["eval", "table2"]).guidance is None  # the config decides
 
 
-def test_guidance_flag_keeps_the_config_mapping(tmp_path):
-    from dechoi_ros.cli.eval import _guidance
+def test_guidance_and_foot_lock_flags_keep_the_config_mapping(tmp_path):
+    from dechoi_ros.cli.eval import _switch
 
     cfg = tmp_path / "t.yaml"
-    cfg.write_text("guidance: {iterations: 2}\n")
-    assert _guidance(True, str(cfg)) == {"iterations": 2}
-    assert _guidance(False, str(cfg)) is False and _guidance(None, str(cfg)) is None
-    assert _guidance(True, str(tmp_path / "missing.yaml")) is True
+    cfg.write_text("guidance: {iterations: 2}\nfoot_lock: {stride: 0.2}\n")
+    assert _switch(True, str(cfg)) == {"iterations": 2}
+    assert _switch(False, str(cfg)) is False and _switch(None, str(cfg)) is None
+    assert _switch(True, str(tmp_path / "missing.yaml")) is True
+    assert _switch(True, str(cfg), "foot_lock") == {"stride": 0.2}
+    parser = build_parser()
+    assert parser.parse_args(["eval", "table1", "--foot-lock"]).foot_lock is True
+    assert parser.parse_args(["eval", "table1", "--no-foot-lock"]).foot_lock is False
+    assert parser.parse_args(["eval", "table1"]).foot_lock is None

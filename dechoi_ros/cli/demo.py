@@ -29,6 +29,9 @@ def add_generation_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--guidance", action=argparse.BooleanOptionalAction, default=None,
                         help="inference guidance of the action generator (hands onto the object, feet on the "
                              "floor); default: the request's setting, else the measured default (on)")
+    parser.add_argument("--foot-lock", action=argparse.BooleanOptionalAction, default=None,
+                        help="plant the feet after sampling (plants, lifted steps, leg IK); default: the request's "
+                             "setting, else the measured default (on)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -87,9 +90,10 @@ def run_request(request, args: argparse.Namespace) -> int:
     request.check_placement(resolve_object(request.object))  # mesh-dependent checks, before anything loads
     ensure_writable_dir(args.out)  # before synthesis: a folder that cannot be written must not cost the work
 
-    flag = getattr(args, "guidance", None)
-    if flag is not None and not (flag and isinstance(request.guidance, dict)):  # --guidance keeps a file's settings
-        request = dataclasses.replace(request, guidance=flag)
+    for field in ("guidance", "foot_lock"):  # --guidance / --foot-lock keep a file's settings mapping
+        flag = getattr(args, field, None)
+        if flag is not None and not (flag and isinstance(getattr(request, field), dict)):
+            request = dataclasses.replace(request, **{field: flag})
     torch.set_num_threads(max(1, min(4, os.cpu_count() or 1)))
     t0 = time.perf_counter()
     pipeline = load_pipeline(args.checkpoints or os.environ.get(CHECKPOINTS_ENV) or None)
@@ -116,5 +120,6 @@ def run_request(request, args: argparse.Namespace) -> int:
             print(f"wrote {kind}: {printable(str(path))}")
     print(f"wall time: {total:.1f} s (load {t_load:.1f} s, synthesis {t_synth:.1f} s, "
           f"files {total - t_load - t_synth:.1f} s; sampler {items[0].metadata['sampler']}, steps {items[0].metadata['steps']}, "
-          f"guidance {'on' if items[0].metadata.get('guidance') else 'off'})")
+          f"guidance {'on' if items[0].metadata.get('guidance') else 'off'}, "
+          f"foot planting {'on' if items[0].metadata.get('foot_lock') else 'off'})")
     return 0

@@ -61,6 +61,9 @@ def register(subparsers) -> None:
         tab.add_argument("--guidance", action=argparse.BooleanOptionalAction, default=None,
                          help="AG reconstruction guidance (dechoi_ros.guidance defaults) on the linear, dechoi "
                               "and oracle rows; settings: the config's guidance mapping")
+        tab.add_argument("--foot-lock", action=argparse.BooleanOptionalAction, default=None,
+                         help="foot planting after sampling (dechoi_ros.synthesis.foot_lock defaults) on the linear, "
+                              "dechoi and oracle rows; settings: the config's foot_lock mapping")
         tab.add_argument("--out-dir", dest="out_dir", help="where the Markdown/CSV/plots go")
         tab.add_argument("--name", help="file stem of the outputs (default: the config's name)")
         tab.add_argument("--title", help="table title (default: the config's)")
@@ -100,8 +103,9 @@ def _sanity(args: argparse.Namespace) -> int:
     return 0
 
 
-def _guidance(flag: bool | None, config: str | None):
-    """--guidance keeps a mapping the config gives (else the defaults); --no-guidance turns it off."""
+def _switch(flag: bool | None, config: str | None, key: str = "guidance"):
+    """--guidance / --foot-lock keep a mapping the config gives under ``key`` (else the defaults); --no-... turns
+    it off; no flag: the config's setting."""
     if flag is None:
         return None
     if not flag:
@@ -109,7 +113,7 @@ def _guidance(flag: bool | None, config: str | None):
     if config and Path(config).is_file():
         import yaml
 
-        value = (yaml.safe_load(Path(config).read_text()) or {}).get("guidance")
+        value = (yaml.safe_load(Path(config).read_text()) or {}).get(key)
         if isinstance(value, dict):
             return value
     return True
@@ -137,7 +141,8 @@ def _table(args: argparse.Namespace) -> int:
                                 methods=split(args.methods), sampler=args.sampler, steps=args.steps,
                                 seeds=seeds, limit=args.limit, out_dir=args.out_dir,
                                 name=args.name, title=args.title, batch_size=args.batch_size,
-                                workers=args.workers, guidance=_guidance(args.guidance, args.config))
+                                workers=args.workers, guidance=_switch(args.guidance, args.config),
+                                foot_lock=_switch(args.foot_lock, args.config, "foot_lock"))
     result = run_table(cfg, command=_command())
     print(Path(result.paths["markdown"]).read_text())
     for kind, path in result.paths.items():

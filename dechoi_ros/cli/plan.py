@@ -94,6 +94,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     lb.add_argument("--chois", help="CHOIS-style weights (default: assets/checkpoints/chois.pt, runs/chois/ema.pt)")
     lb.add_argument("--guidance", choices=("on", "off", "default"), default="default",
                     help="AG guidance of the DecHOI rows (default: the guidance room's measured default)")
+    lb.add_argument("--foot-lock", choices=("on", "off", "default"), default="default",
+                    help="foot planting after sampling on the DecHOI rows (default: on, the measured default)")
     lb.add_argument("--name", default="table4", help="report file stem")
     lb.set_defaults(func=_long_bench)
 
@@ -224,7 +226,8 @@ def _long_bench(args: argparse.Namespace) -> int:
                           overlap=args.overlap, batch_size=args.batch, vertex_stride=args.vertex_stride,
                           seed0=args.seed, n_png=args.pngs, n_gif=args.gifs, n_images=args.images,
                           checkpoints=args.checkpoints, chois=args.chois, media_dir=args.media,
-                          images_dir=args.images_dir, name=args.name, guidance=args.guidance)
+                          images_dir=args.images_dir, name=args.name, guidance=args.guidance,
+                          foot_lock=args.foot_lock)
     res = run_long_benchmark(args.out, cfg)
     for s in res["summary"]:
         print(f"{s['table']:17s} {s['method']:24s} T_e {s['T_e']:.1f} cm  FS {s['FS']:.2f}  C_% {s['C_%']:.1f}"

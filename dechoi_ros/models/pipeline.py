@@ -211,7 +211,7 @@ class DecHOIPipeline:
                  steps: int | None = None, seed: int = 0, trajectories=None, goal_in_metres: bool = False,
                  num_frames: int = WINDOW, text_features=None, ag_x0_hook: Callable | None = None,
                  progress: bool = False, tg_x0_hook: Callable | None = None,
-                 network_x0: dict | None = None) -> dict[str, torch.Tensor]:
+                 network_x0: dict | None = None, foot_lock=None) -> dict[str, torch.Tensor]:
         """Synthesize ``B`` windows.
 
         Args:
@@ -232,6 +232,10 @@ class DecHOIPipeline:
                 construction, these say how close the networks themselves come): ``tg`` (B, T, 6) in the
                 TG's own normalisation and ``tg_metric`` in metres by the TG's own ranges (absent when
                 ``trajectories`` are given), ``ag`` (B, T, 216) normalised and ``ag_metric`` in metres.
+            foot_lock: a :class:`~dechoi_ros.synthesis.foot_lock.FootLockConfig` (or True for its defaults)
+                plants the feet after sampling (:func:`~dechoi_ros.synthesis.foot_lock.lock_feet`: plants,
+                swings, leg IK; frame 0 exact); None / False: the AG's legs as sampled. The request layer
+                (:class:`~dechoi_ros.synthesis.request.SynthesisRequest`) turns it on by default.
         Returns:
             ``features`` (B, T, 216) normalised, ``features_metric`` (B, T, 216) positions in metres,
             ``tg_paths`` (B, T, 6) normalised paths the AG followed.
@@ -257,7 +261,16 @@ class DecHOIPipeline:
                                x0_hook=ag_x0_hook, progress=progress, raw_x0=raw_ag)
         if raw_ag:
             network_x0["ag"], network_x0["ag_metric"] = raw_ag["x0"], self.ag.denormalize(raw_ag["x0"])
-        return {"features": feats, "features_metric": self.ag.denormalize(feats), "tg_paths": paths}
+        metric = self.ag.denormalize(feats)
+        if foot_lock is not None and foot_lock is not False:
+            from dechoi_ros.synthesis.foot_lock import FootLockConfig, lock_feet_batch
+
+            config = FootLockConfig() if foot_lock is True else foot_lock
+            locked = torch.as_tensor(lock_feet_batch(metric.cpu().numpy(), config.validate()), dtype=metric.dtype,
+                                     device=dev)
+            metric = torch.cat([metric[:, :1], locked[:, 1:]], dim=1)  # frame 0 stays the condition, bit for bit
+            feats = torch.cat([feats[:, :1], self.ag.normalize(metric[:, 1:])], dim=1)
+        return {"features": feats, "features_metric": metric, "tg_paths": paths}
 
 
 def _denorm_channels(x: torch.Tensor, gen: Generator, idx: list[int]) -> torch.Tensor:

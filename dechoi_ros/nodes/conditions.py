@@ -145,7 +145,7 @@ def build_request(snap: Snapshot, goal_position: np.ndarray, goal_rotation: np.n
                   centroid_offset: np.ndarray, options: dict[str, Any]):
     """The :class:`SynthesisRequest` of a goal pose under ``snap``; one-line DechoiError when it cannot be met.
 
-    ``options``: sampler ('' = the measured default), steps (0 = default), seed, guidance (bool),
+    ``options``: sampler ('' = the measured default), steps (0 = default), seed, guidance (bool), foot_lock (bool),
     max_goal_distance, max_human_distance.
     """
     from dechoi_ros.synthesis.request import HumanState, ObjectPose, SynthesisRequest
@@ -190,7 +190,7 @@ def build_request(snap: Snapshot, goal_position: np.ndarray, goal_rotation: np.n
         object_pose=ObjectPose(position=snap.object_pose.position, rotation=snap.object_pose.rotation),
         sampler=sampler, steps=steps, seed=int(options.get("seed", 0)),
         max_goal_distance=float(options.get("max_goal_distance", 2.3)),
-        guidance=bool(options.get("guidance", True)))
+        guidance=bool(options.get("guidance", True)), foot_lock=bool(options.get("foot_lock", True)))
 
 
 def with_seed(request, seed: int):

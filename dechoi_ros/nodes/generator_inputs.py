@@ -48,6 +48,7 @@ GENERATOR_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("steps", 0, "denoising steps (0 = the sampler's measured default)", low=0, high=1000),
     ParamSpec("seed", 0, "sampling seed of every request", low=0, high=2**31 - 1),
     ParamSpec("guidance", True, "inference guidance (TG object-at-rest projection; AG contact and feet)"),
+    ParamSpec("foot_lock", True, "plant the feet after sampling (plants, lifted steps, leg IK)"),
     ParamSpec("max_goal_distance", 2.3, "farthest object goal of one window (m); farther goals need DynaPlan",
               low=0.05, high=2.3),
     ParamSpec("max_human_distance", 3.5, "farthest person-object start distance accepted (m)", low=0.1, high=10.0),

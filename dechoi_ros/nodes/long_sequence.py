@@ -135,6 +135,7 @@ class MotionChain:
         r = self.first_request
         return continue_request(self.sequence, goal, frame=start_frame, instruction=r.instruction, object=r.object,
                                 sampler=r.sampler, steps=r.steps, seed=seed, guidance=r.guidance,
+                                foot_lock=r.foot_lock,
                                 max_goal_distance=math.inf)
 
     def add(self, item, start_frame: int):

@@ -59,6 +59,7 @@ class LongBenchConfig:
     checkpoints: str | None = None
     chois: str | None = None
     guidance: str = "default"  # "on", "off" or "default" (the guidance room's measured default)
+    foot_lock: str = "default"  # "on", "off" or "default" (dechoi_ros.synthesis.foot_lock.DEFAULT_ENABLED)
     media_dir: str = "out/long_bench"
     images_dir: str = "docs/images"
     name: str = "table4"
@@ -78,14 +79,25 @@ def find_chois(path: str | None) -> tuple[Path | None, str]:
                   " exists (train with `dechoi train chois` or pass --chois PATH)")
 
 
+def _switch(mode: str, name: str, default: bool) -> bool:
+    """``on`` / ``off`` / ``default`` (then ``default``) -> whether ``name`` is on."""
+    if mode not in ("on", "off", "default"):
+        raise DechoiError(f"{name} must be on, off or default, got {mode!r}")
+    return default if mode == "default" else mode == "on"
+
+
 def _guidance(mode: str):
     """The GuidanceConfig for DecHOI windows: ``on``, ``off`` or ``default`` (DEFAULT_ENABLED)."""
     from dechoi_ros.guidance import DEFAULT_ENABLED, DEFAULT_GUIDANCE
 
-    if mode not in ("on", "off", "default"):
-        raise DechoiError(f"guidance must be on, off or default, got {mode!r}")
-    on = DEFAULT_ENABLED if mode == "default" else mode == "on"
-    return DEFAULT_GUIDANCE if on else None
+    return DEFAULT_GUIDANCE if _switch(mode, "guidance", DEFAULT_ENABLED) else None
+
+
+def _foot_lock(mode: str):
+    """The FootLockConfig for DecHOI windows: ``on``, ``off`` or ``default`` (DEFAULT_ENABLED)."""
+    from dechoi_ros.synthesis.foot_lock import DEFAULT_ENABLED, FootLockConfig
+
+    return FootLockConfig() if _switch(mode, "foot_lock", DEFAULT_ENABLED) else None
 
 
 def _free_fn(grid):
@@ -100,7 +112,8 @@ def _command(cfg: LongBenchConfig, out_dir: Path) -> str:
              f"--sampler {cfg.sampler} --steps {cfg.steps} --object {cfg.obj} --pace {cfg.pace}",
              f"--overlap {cfg.overlap} --batch {cfg.batch_size} --vertex-stride {cfg.vertex_stride}",
              f"--predictor {cfg.predictor} --seed {cfg.seed0} --gifs {cfg.n_gif} --images {cfg.n_images}",
-             f"--media {cfg.media_dir} --images-dir {cfg.images_dir} --name {cfg.name} --guidance {cfg.guidance}"]
+             f"--media {cfg.media_dir} --images-dir {cfg.images_dir} --name {cfg.name} --guidance {cfg.guidance}",
+             f"--foot-lock {cfg.foot_lock}"]
     if cfg.n_png is not None:
         parts.append(f"--pngs {cfg.n_png}")
     if cfg.checkpoints:
@@ -154,7 +167,8 @@ def run_long_benchmark(out_dir: str | Path, cfg: LongBenchConfig | None = None, 
 
     # ---- generators
     pipeline = load_pipeline(cfg.checkpoints)
-    generators = {"dechoi": DecHOIWindows(pipeline, guidance=_guidance(cfg.guidance))}
+    generators = {"dechoi": DecHOIWindows(pipeline, guidance=_guidance(cfg.guidance),
+                                          foot_lock=_foot_lock(cfg.foot_lock))}
     notes: dict[str, str] = {}
     methods = [m for m in cfg.methods]
     if CHOIS in methods:
@@ -299,8 +313,9 @@ def _write_markdown(path: Path, cfg: LongBenchConfig, summary: list[dict], notes
         f" plan step: the plan slowed to a {cfg.pace} m/s carrying pace, capped by the 2.3 m reach of one window),"
         f" sub-goal = the plan position at the window's end, at carrying height (0.9 m), the last one on the floor;"
         f" {cfg.overlap}-frame overlap blended; {cfg.sampler}-{cfg.steps} sampling, windows batched across scenarios"
-        f" ({cfg.batch_size} a call); DecHOI AG guidance {'on' if _guidance(cfg.guidance) else 'off'}"
-        " (the CHOIS-style row has none). Re-plans freeze the executed frames and regenerate only the future.",
+        f" ({cfg.batch_size} a call); DecHOI AG guidance {'on' if _guidance(cfg.guidance) else 'off'},"
+        f" foot planting {'on' if _foot_lock(cfg.foot_lock) else 'off'} (the CHOIS-style row has neither)."
+        " Re-plans freeze the executed frames and regenerate only the future.",
         "",
         "Columns (centimetres unless stated): T_s / T_e = object centroid at the first frame vs its start and at the"
         " last frame vs the final goal; H_feet = floor height of the toes; FS = foot sliding (cm per frame, height-weighted,"

@@ -138,7 +138,7 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
     tg_hook, ag_hook = make_hooks(pipeline, bps, start, guidance)
     out = pipeline.generate(start, goal, bps, [request.instruction] * n, sampler=sampler, steps=steps,
                             seed=request.seed, goal_in_metres=True, progress=progress, ag_x0_hook=ag_hook,
-                            tg_x0_hook=tg_hook)
+                            tg_x0_hook=tg_hook, foot_lock=request.foot_lock_config())
     t2 = time.perf_counter()
     metric = out["features_metric"].detach().cpu().double().numpy()
     paths = _denormalize_paths(pipeline, out["tg_paths"])
@@ -148,7 +148,8 @@ def synthesize(request: SynthesisRequest | dict, pipeline=None, body_model=None,
                                        record, goal_world))
     wall = time.perf_counter() - t0
     for item in results:
-        record_provenance(item, pipeline, sampler, steps, request.seed, guidance, wall, t2 - t1, n)
+        record_provenance(item, pipeline, sampler, steps, request.seed, guidance, wall, t2 - t1, n,
+                          foot_lock=request.foot_lock_config())
     return results[0] if n == 1 else results
 
 
@@ -161,11 +162,13 @@ def condition_tensors(prep: PreparedRequest, pipeline, n: int = 1) -> tuple[torc
 
 
 def record_provenance(item: Interaction, pipeline, sampler: str, steps: int, seed: int, guidance, wall_s: float,
-                      generate_s: float, n: int = 1) -> None:
-    """Sampler, seed, guidance, timings and checkpoint steps in ``item.metadata`` (saved with the npz)."""
+                      generate_s: float, n: int = 1, foot_lock=None) -> None:
+    """Sampler, seed, guidance, foot planting, timings and checkpoint steps in ``item.metadata`` (saved with
+    the npz)."""
     item.metadata.update({
         "sampler": sampler, "steps": steps, "seed": seed,
         "guidance": None if guidance is None else guidance.to_dict(),
+        "foot_lock": None if foot_lock is None else foot_lock.to_dict(),
         "wall_s": round(wall_s, 3), "generate_s": round(generate_s, 3), "num_samples": n,
         "checkpoints": _checkpoint_summary(getattr(pipeline, "meta", {})),
     })

@@ -47,11 +47,14 @@ class DecHOIWindows:
 
     ``guidance`` (a :class:`~dechoi_ros.guidance.GuidanceConfig`, or None for none) builds the AG
     guidance hook for each batch, as :func:`synthesize` does for a request; ``ag_x0_hook`` (a ready
-    ``hook(x0, x_t, t) -> x0``) overrides it.
+    ``hook(x0, x_t, t) -> x0``) overrides it. ``foot_lock`` (a
+    :class:`~dechoi_ros.synthesis.foot_lock.FootLockConfig`, or None for none) plants the feet after sampling.
     """
 
-    def __init__(self, pipeline, guidance=None, ag_x0_hook: Callable | None = None, name: str = "DecHOI") -> None:
+    def __init__(self, pipeline, guidance=None, ag_x0_hook: Callable | None = None, name: str = "DecHOI",
+                 foot_lock=None) -> None:
         self.pipeline, self.guidance, self.ag_x0_hook, self.name = pipeline, guidance, ag_x0_hook, name
+        self.foot_lock = foot_lock
 
     @property
     def text_encoder(self):
@@ -68,7 +71,8 @@ class DecHOIWindows:
         if self.ag_x0_hook is not None:
             hook = self.ag_x0_hook
         out = pipe.generate(start, goal_metric, bps, texts, sampler=sampler, steps=steps,
-                            seed=seed, goal_in_metres=True, ag_x0_hook=hook, tg_x0_hook=tg_hook)
+                            seed=seed, goal_in_metres=True, ag_x0_hook=hook, tg_x0_hook=tg_hook,
+                            foot_lock=self.foot_lock)
         return (out["features_metric"].detach().cpu().double().numpy(), _denormalize_paths(pipe, out["tg_paths"]))
 
 

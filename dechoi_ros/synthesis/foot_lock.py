@@ -67,6 +67,17 @@ class FootLockConfig:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, data: dict) -> "FootLockConfig":
+        """Validated config from a mapping of field names (unknown names are one-line errors)."""
+        if not isinstance(data, dict):
+            raise DechoiError(f"foot_lock settings must be a mapping, got {data!r}")
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(map(str, set(data) - known))
+        if unknown:
+            raise DechoiError(f"unknown foot_lock setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        return cls(**data).validate()
+
 
 @dataclass
 class FootPlan:

@@ -16,6 +16,8 @@ same field names as the dataclasses below, e.g.::
     num_samples: 1
     guidance: true                # AG inference guidance (contact, feet); false to switch off, or a
                                   # mapping of dechoi_ros.guidance.GuidanceConfig fields; omit for the default
+    foot_lock: true               # plant the feet after sampling (plants, swings, leg IK); false to switch
+                                  # off, or a mapping of dechoi_ros.synthesis.foot_lock.FootLockConfig fields
 
 Conventions (DESIGN.md): world z up, floor z = 0, metres. ``object_pose.position``
 is the translation applied to the mesh as shipped (catalog meshes rest on
@@ -208,6 +210,9 @@ class SynthesisRequest:
     max_goal_distance: float = MAX_GOAL_DISTANCE
     #: None: the measured default (dechoi_ros.guidance.DEFAULT_ENABLED); True/False; or GuidanceConfig fields
     guidance: bool | dict | None = None
+    #: None: the measured default (dechoi_ros.synthesis.foot_lock.DEFAULT_ENABLED); True/False; or FootLockConfig
+    #: fields
+    foot_lock: bool | dict | None = None
     #: False only for a window continued from generated motion (:func:`continue_request`): its start is the
     #: previous window's frame, not user input, so :meth:`check_placement` leaves it alone. Not settable from a
     #: request file.
@@ -258,6 +263,7 @@ class SynthesisRequest:
         self.check_start = bool(self.check_start)
         self.max_goal_distance = float(self.max_goal_distance)
         self._check_guidance()
+        self._check_foot_lock()
         self._check_reach()
 
     def _check_guidance(self) -> None:
@@ -278,6 +284,25 @@ class SynthesisRequest:
             return GuidanceConfig.from_dict(self.guidance)
         enabled = DEFAULT_ENABLED if self.guidance is None else self.guidance
         return DEFAULT_GUIDANCE if enabled else None
+
+    def _check_foot_lock(self) -> None:
+        if self.foot_lock is None or isinstance(self.foot_lock, bool):
+            return
+        if isinstance(self.foot_lock, dict):
+            from dechoi_ros.synthesis.foot_lock import FootLockConfig
+
+            self.foot_lock = FootLockConfig.from_dict(self.foot_lock).to_dict()
+            return
+        raise DechoiError(f"foot_lock must be true, false or a mapping of settings, got {self.foot_lock!r}")
+
+    def foot_lock_config(self):
+        """The :class:`~dechoi_ros.synthesis.foot_lock.FootLockConfig` to plant the feet with, or None (off)."""
+        from dechoi_ros.synthesis.foot_lock import DEFAULT_ENABLED, FootLockConfig
+
+        if isinstance(self.foot_lock, dict):
+            return FootLockConfig.from_dict(self.foot_lock)
+        enabled = DEFAULT_ENABLED if self.foot_lock is None else self.foot_lock
+        return FootLockConfig() if enabled else None
 
     def _check_object(self) -> None:
         from dechoi_ros.objects.catalog import OBJECT_NAMES
@@ -422,7 +447,7 @@ def continue_request(item, goal: Any, frame: int = -1, **overrides: Any) -> Synt
                             body_pose=np.asarray(item.pose_body[frame]).reshape(21, 3), betas=item.betas),
         "object_pose": ObjectPose(position=item.obj_trans[frame], rotation=item.obj_rot[frame]),
         "sampler": meta.get("sampler"), "steps": meta.get("steps"), "seed": meta.get("seed", 0),
-        "guidance": meta.get("guidance"), "check_start": False,
+        "guidance": meta.get("guidance"), "foot_lock": meta.get("foot_lock"), "check_start": False,
     }
     fields_.update(overrides)
     return SynthesisRequest(**fields_)

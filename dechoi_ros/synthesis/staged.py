@@ -101,11 +101,12 @@ def generate_actions(request: SynthesisRequest, paths: PathPlan, pipeline, body_
     t1 = time.perf_counter()
     out = pipeline.generate(start, goal, bps, [request.instruction], sampler=sampler, steps=steps, seed=request.seed,
                             trajectories=trajectories, goal_in_metres=True, ag_x0_hook=ag_hook,
-                            text_features=text_features)
+                            text_features=text_features, foot_lock=request.foot_lock_config())
     t2 = time.perf_counter()
     metric = out["features_metric"].detach().cpu().double().numpy()[0]
     canon_paths = _denormalize_paths(pipeline, out["tg_paths"])[0]
     item = _to_interaction(request, prep.mesh, metric, canon_paths, prep.yaw, prep.offset, prep.sample["obj_rot0"],
                            prep.record, prep.goal_world)
-    record_provenance(item, pipeline, sampler, steps, request.seed, guidance, time.perf_counter() - t0, t2 - t1)
+    record_provenance(item, pipeline, sampler, steps, request.seed, guidance, time.perf_counter() - t0, t2 - t1,
+                      foot_lock=request.foot_lock_config())
     return item
