@@ -166,3 +166,13 @@ def test_pipeline_plants_the_feet_and_keeps_the_start(window):
     np.testing.assert_allclose(joints_of(b.reshape(-1, FEATURE_DIM)).reshape(2, 120, 24, 3)[:, :, UPPER],
                                joints_of(a.reshape(-1, FEATURE_DIM)).reshape(2, 120, 24, 3)[:, :, UPPER], atol=1e-5)
     assert np.mean([sliding(w) for w in b]) < np.mean([sliding(w) for w in a])
+
+
+def test_study_variants_name_foot_planting():
+    from dechoi_ros.guidance import DEFAULT_GUIDANCE
+    from dechoi_ros.guidance.study import parse_variant
+
+    assert parse_variant("off") == (None, None)
+    assert parse_variant("default+feet") == (DEFAULT_GUIDANCE, FootLockConfig())
+    config, feet = parse_variant('{"sliding": 2.0}')
+    assert config.sliding == 2.0 and feet is None

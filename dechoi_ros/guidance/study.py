@@ -5,7 +5,8 @@
         [--out docs/results/guidance.md]
 
 Each configuration (``off``, ``default`` or a JSON mapping of
-:class:`~dechoi_ros.guidance.GuidanceConfig` fields over the default) samples the
+:class:`~dechoi_ros.guidance.GuidanceConfig` fields over the default; a ``+feet`` suffix, as in
+``default+feet``, adds foot planting after sampling, :mod:`dechoi_ros.synthesis.foot_lock`) samples the
 first window of the first N test sequences with one seed; the metrics are
 :func:`dechoi_ros.metrics.evaluate_sequence` on the body the predicted rotations
 drive (the evaluation's geometry, :mod:`dechoi_ros.evaluation.geometry`), and the
@@ -27,6 +28,18 @@ COLUMNS = ("T_e", "F1", "C_prec", "C_rec", "MPJPE", "H_feet", "FS", "P_hand", "p
 _CM = {"T_e", "MPJPE", "H_feet", "FS", "P_hand", "pre_contact_travel", "kick_foot"}
 
 
+FOOT_LOCK_SUFFIX = "+feet"
+
+
+def parse_variant(text: str):
+    """(guidance config, foot-lock config or None) of ``text``: :func:`parse_config` with an optional ``+feet``."""
+    from dechoi_ros.synthesis.foot_lock import FootLockConfig
+
+    if text.endswith(FOOT_LOCK_SUFFIX):
+        return parse_config(text[:-len(FOOT_LOCK_SUFFIX)]), FootLockConfig()
+    return parse_config(text), None
+
+
 def parse_config(text: str):
     """``off`` -> None, ``default`` -> the default config, JSON -> the default with those fields replaced."""
     from dechoi_ros.errors import DechoiError
@@ -44,7 +57,7 @@ def parse_config(text: str):
 
 
 def generate_windows(pipe, windows, config, sampler: str, steps: int, seed: int = 0, batch: int = 32,
-                     oracle: bool = False) -> np.ndarray:
+                     oracle: bool = False, foot_lock=None) -> np.ndarray:
     """Predicted features (N, T, 216) in metres for TestWindows ``windows``."""
     from dechoi_ros.data.layout import OBJ_POS
     from dechoi_ros.diffusion.masks import TRAJ_CHANNELS
@@ -59,7 +72,7 @@ def generate_windows(pipe, windows, config, sampler: str, steps: int, seed: int 
         paths = norm[..., list(TRAJ_CHANNELS)] if oracle else None
         res = pipe.generate(norm[:, 0], norm[:, -1, OBJ_POS], bps, list(windows.text[sl]), sampler=sampler,
                             steps=steps, seed=seed + s, trajectories=paths, ag_x0_hook=hook,
-                            tg_x0_hook=tg_hook)
+                            tg_x0_hook=tg_hook, foot_lock=foot_lock)
         out[sl] = res["features_metric"].cpu().numpy()
     return out
 
@@ -109,10 +122,11 @@ def study(pipe, windows, configs: list[str], sampler: str, steps: int, timing_ru
 
     rows = []
     for text in configs:
-        config = parse_config(text)
+        config, foot_lock = parse_variant(text)
         for paths in (("tg", "oracle") if oracle else ("tg",)):
             t0 = time.time()
-            pred = generate_windows(pipe, windows, config, sampler, steps, oracle=paths == "oracle")
+            pred = generate_windows(pipe, windows, config, sampler, steps, oracle=paths == "oracle",
+                                    foot_lock=foot_lock)
             metrics = evaluate(pred, windows)
             row = {"config": text, "paths": paths, **metrics}
             if paths == "tg" and timing_runs > 0:
@@ -120,7 +134,7 @@ def study(pipe, windows, configs: list[str], sampler: str, steps: int, timing_ru
                 bps0 = torch.as_tensor(np.asarray(windows.bps[0], np.float32))
                 row.update({k: v for k, v in time_interaction(pipe, f0[0], f0[-1, OBJ_POS], bps0, windows.text[0],
                                                                sampler, steps, runs=timing_runs,
-                                                               guidance=config).items()
+                                                               guidance=config, foot_lock=foot_lock).items()
                             if k in ("median_s", "cpu_median_s")})
             rows.append(row)
             print(f"{text} ({paths}): F1 {metrics['F1']:.3f}, T_e {100 * metrics['T_e']:.2f} cm, "
@@ -168,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sampler", default="dpm")
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--configs", nargs="+", default=["off", "default"],
-                    help="off, default, or JSON fields over the default config")
+                    help="off, default, or JSON fields over the default config; a +feet suffix adds foot planting")
     ap.add_argument("--oracle", action="store_true", help="also rows on ground-truth paths")
     ap.add_argument("--timing-runs", type=int, default=3, help="timed batch-1 runs per configuration (0: none)")
     ap.add_argument("--out", help="write the Markdown table here")

@@ -37,23 +37,25 @@ def _hooks(pipe, bps: torch.Tensor, start: torch.Tensor, guidance) -> dict[str, 
 
 def time_interaction(pipe, start: torch.Tensor, goal: torch.Tensor, bps: torch.Tensor, text: str,
                      sampler: str, steps: int | None, runs: int = 5, warmup: int = 1,
-                     guidance=None) -> dict[str, Any]:
+                     guidance=None, foot_lock=None) -> dict[str, Any]:
     """Median and spread of ``pipe.generate`` on one window (text encoded once, outside the timing).
 
     ``guidance``: a :class:`~dechoi_ros.guidance.GuidanceConfig` to time guided sampling (hook built
-    inside the timing, as a user pays for it), or None.
+    inside the timing, as a user pays for it), or None; ``foot_lock``: a
+    :class:`~dechoi_ros.synthesis.foot_lock.FootLockConfig` to include foot planting, or None.
     """
     feats = pipe.text_encoder.encode([text]) if pipe.text_encoder is not None else None
     times, cpu = [], []
     for i in range(warmup + runs):
         t0, c0 = time.perf_counter(), time.process_time()
         pipe.generate(start[None], goal[None], bps[None], [text], sampler=sampler, steps=steps, seed=i,
-                      text_features=feats, **_hooks(pipe, bps[None], start[None], guidance))
+                      text_features=feats, foot_lock=foot_lock, **_hooks(pipe, bps[None], start[None], guidance))
         if i >= warmup:
             times.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
     # CPU time of this process is robust to other jobs sharing the machine; wall time is what a user waits
     return {"sampler": sampler, "steps": steps, "guidance": "on" if guidance is not None else "off",
+            "foot_lock": "on" if foot_lock is not None else "off",
             "runs": runs, "median_s": statistics.median(times),
             "min_s": min(times), "max_s": max(times), "cpu_median_s": statistics.median(cpu),
             "threads": torch.get_num_threads()}
