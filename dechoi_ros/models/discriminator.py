@@ -19,7 +19,8 @@ training resumes bit-exactly and real and fake windows of one sample see the sam
 
 From these D derives, per frame, the nearest-object-point offset and distance of each of the four end effectors
 (the contact cue), concatenates them with the raw coordinates, and runs a per-frame MLP, two residual temporal
-1-D convolution blocks and a linear head: one score per frame, ``(B, T)``. About 0.4 M parameters at width 128.
+1-D convolutions (kernel 5, dilations 1 and 2: 13 frames of context) and a linear head: one score per frame,
+``(B, T)``. 209 k parameters at width 128 and M = 64.
 
 Fakes are the generator's x0 estimate with the conditioned entries (start frame, goal, given paths) put back to
 their clean values (:func:`replace_conditions`), so D judges only what the generator actually chose.
@@ -111,15 +112,15 @@ def discriminator_inputs(gen, x: torch.Tensor, rest_offsets: torch.Tensor,
 
 
 class _TemporalBlock(nn.Module):
+    """``h + conv(silu(h))``: one residual temporal convolution over the frames (dilated, same length)."""
+
     def __init__(self, width: int, kernel: int, dilation: int) -> None:
         super().__init__()
-        pad = dilation * (kernel - 1) // 2
-        self.conv1 = nn.Conv1d(width, width, kernel, padding=pad, dilation=dilation)
-        self.conv2 = nn.Conv1d(width, width, kernel, padding=pad, dilation=dilation)
+        self.conv = nn.Conv1d(width, width, kernel, padding=dilation * (kernel - 1) // 2, dilation=dilation)
         self.act = nn.SiLU()
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:  # (B, C, T)
-        return h + self.conv2(self.act(self.conv1(self.act(h))))
+        return h + self.conv(self.act(h))
 
 
 class ContactDiscriminator(nn.Module):
