@@ -105,6 +105,9 @@ def test_long_bench_command_writes_tables_and_pictures(tmp_path):
     for column in ("T_s", "T_e", "H_feet", "FS", "C_%", "P_hand", "P_body", "P_o->s", "P_h->s", "success"):
         assert column in md
     assert "## 1 counterpart" in md and "## 2-3 counterparts" in md and "CHOIS-style + DynaPlan |" in md
+    assert "## Network condition matching" in md
+    for network in ("| TG (DecHOI rows) |", "| AG object channels (DecHOI rows) |", "| CHOIS-style (its object"):
+        assert network in md, network
     with open(out / "table4_episodes.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 6 and {r["method"] for r in rows} == {"DecHOI + DynaPlan", "DecHOI + static A*",

@@ -198,10 +198,13 @@ def run_long_benchmark(out_dir: str | Path, cfg: LongBenchConfig | None = None, 
             later[(i, m)] = pieces[1:]
     gen_wall: dict[str, float] = {}
     windows_count: dict[str, int] = {}
+    network_errors: dict[str, list] = {}  # the networks' own start / goal errors of every window generated
     for key, rows in (("dechoi", [DYN, STATIC]), ("chois", [CHOIS])):
         sel = [(k, j) for k, j in jobs.items() if k[1] in rows and k[1] in methods]
         if not sel:
             continue
+        if hasattr(generators[key], "network_errors"):
+            generators[key].network_errors = network_errors
         t0 = time.time()
         synthesize_along_plans([j for _, j in sel], [later[k] for k, _ in sel], generators[key], cfg.sampler,
                                cfg.steps, seed=cfg.seed0, batch_size=cfg.batch_size, progress=progress)
@@ -254,10 +257,29 @@ def run_long_benchmark(out_dir: str | Path, cfg: LongBenchConfig | None = None, 
     _write_csv(out_dir / f"{cfg.name}.csv", summary)
     _write_csv(out_dir / f"{cfg.name}_episodes.csv",
                [{k: (v if k != "replan_ms" else ";".join(f"{x:.2f}" for x in v)) for k, v in r.items()} for r in rows])
+    network = network_condition_summary(network_errors)
     _write_markdown(out_dir / f"{cfg.name}.md", cfg, summary, notes, timings, windows_count, skipped, images,
-                    _command(cfg, out_dir), timing, len(cases))
+                    _command(cfg, out_dir), timing, len(cases), network=network)
     return {"summary": summary, "rows": rows, "timings": timings, "notes": notes, "pngs": pngs, "gifs": gifs,
-            "windows": windows_count}
+            "windows": windows_count, "network_condition": network}
+
+
+#: Sub-table rows of the network condition matching, in order: recorded name -> label.
+NETWORK_LABELS = {"TG": "TG (DecHOI rows)", "AG-obj": "AG object channels (DecHOI rows)",
+                  "CHOIS-style": "CHOIS-style (its object channels)"}
+
+
+def network_condition_summary(errors: dict[str, list]) -> list[dict]:
+    """Per network, the median and mean over windows of its own start / goal errors, in cm."""
+    out = []
+    for name in [n for n in NETWORK_LABELS if n in errors] + [n for n in errors if n not in NETWORK_LABELS]:
+        err = np.concatenate(errors[name], axis=0) * 100.0 if errors[name] else np.zeros((0, 2))
+        row = {"network": NETWORK_LABELS.get(name, name), "windows": int(len(err))}
+        for j, key in enumerate(("T_s_net", "T_e_net")):
+            row[f"{key}_median"] = float(np.median(err[:, j])) if len(err) else float("nan")
+            row[f"{key}_mean"] = float(err[:, j].mean()) if len(err) else float("nan")
+        out.append(row)
+    return out
 
 
 def _summarise(rows: list[dict], table: str, method: str) -> dict:
@@ -297,7 +319,8 @@ def _fmt(v: float, digits: int = 2) -> str:
 
 
 def _write_markdown(path: Path, cfg: LongBenchConfig, summary: list[dict], notes: dict, timings: dict,
-                    windows: dict, skipped: list[str], images: list[str], command: str, timing, n_cases: int) -> None:
+                    windows: dict, skipped: list[str], images: list[str], command: str, timing, n_cases: int,
+                    network: list[dict] | None = None) -> None:
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     fps_step = timing.frames_per_step if timing is not None else float("nan")
     lines = [
@@ -340,6 +363,19 @@ def _write_markdown(path: Path, cfg: LongBenchConfig, summary: list[dict], notes
                 f" {_fmt(s['P_o->s'])} | {_fmt(s['P_h->s'])} | {s['success_rate']:.1%} | {s['collision_rate']:.1%} |"
                 f" {_fmt(s['length_ratio'], 3)} | {s['wait_s']:.2f} | {_fmt(s['replan_ms_median'], 1)} /"
                 f" {_fmt(s['replan_ms_p95'], 1)} | {s['windows']} ({s['replans']}) |")
+        lines.append("")
+    if network:
+        lines += ["## Network condition matching", "",
+                  "T_s / T_e above are 0 up to the blending of the windows, because start and goal are conditions"
+                  " replaced at every denoising step. Here: each network's own last-step x0 estimate, before that"
+                  " replacement, per generated window (every window sampled, both DecHOI rows pooled, including"
+                  " windows a re-plan later cut): object centroid at frame 0 vs the window's given start and at"
+                  " frame T-1 vs its sub-goal, in cm, de-normalised with that network's own ranges.", "",
+                  "| network | windows | T_s net median | T_s net mean | T_e net median | T_e net mean |",
+                  "|---|---|---|---|---|---|"]
+        for r in network:
+            lines.append(f"| {r['network']} | {r['windows']} | {_fmt(r['T_s_net_median'])} | {_fmt(r['T_s_net_mean'])}"
+                         f" | {_fmt(r['T_e_net_median'])} | {_fmt(r['T_e_net_mean'])} |")
         lines.append("")
     lines += ["## Rows", ""]
     for m in METHODS:

@@ -14,6 +14,12 @@ generated features (metres) and the paths the motion followed:
 * :class:`DecHOIWindows` — TG then AG (:class:`~dechoi_ros.models.pipeline.DecHOIPipeline`),
   with an optional AG guidance hook (``ag_x0_hook``);
 * :class:`ChoisWindows` — the CHOIS-style single network (start frame + goal only).
+
+Both record, when their ``network_errors`` attribute is a dict, each window's network
+condition matching (:func:`record_network_errors`): the path network's own last-step x0
+object centroid at frame 0 / T-1 against the window's given start / goal, before the
+conditions are replaced (``TG`` and ``AG-obj`` for DecHOI, ``CHOIS-style`` for the
+baseline); no extra network passes, so the cost is negligible.
 """
 from __future__ import annotations
 
@@ -30,6 +36,19 @@ from dechoi_ros.synthesis.api import PreparedRequest, prepare  # noqa: F401  (re
 
 #: Windows per generator call; 32 is where batching stops paying on 2 CPU cores.
 DEFAULT_BATCH = 32
+
+
+def record_network_errors(errors: dict | None, name: str, centroid: torch.Tensor, start_metric: torch.Tensor,
+                          goal_metric: torch.Tensor) -> None:
+    """Append to ``errors[name]`` the (B, 2) start / goal errors (m) of a network's own object centroids
+    (B, T, 3, metres) against the given start frames' centroids (B, 216 -> OBJ_POS) and goals (B, 3)."""
+    if errors is None:
+        return
+    c = centroid.detach().cpu().double()
+    start = torch.as_tensor(start_metric).detach().cpu().double()[..., OBJ_POS]
+    goal = torch.as_tensor(goal_metric).detach().cpu().double()
+    err = torch.stack([(c[:, 0] - start).norm(dim=-1), (c[:, -1] - goal).norm(dim=-1)], dim=-1)
+    errors.setdefault(name, []).append(err.numpy())
 
 
 class WindowGenerator(Protocol):
@@ -55,6 +74,7 @@ class DecHOIWindows:
                  foot_lock=None) -> None:
         self.pipeline, self.guidance, self.ag_x0_hook, self.name = pipeline, guidance, ag_x0_hook, name
         self.foot_lock = foot_lock
+        self.network_errors: dict | None = None  # a dict: record_network_errors of every window ("TG", "AG-obj")
 
     @property
     def text_encoder(self):
@@ -70,9 +90,14 @@ class DecHOIWindows:
         tg_hook, hook = make_hooks(pipe, bps, start, self.guidance)
         if self.ag_x0_hook is not None:
             hook = self.ag_x0_hook
+        raw = {} if self.network_errors is not None else None
         out = pipe.generate(start, goal_metric, bps, texts, sampler=sampler, steps=steps,
                             seed=seed, goal_in_metres=True, ag_x0_hook=hook, tg_x0_hook=tg_hook,
-                            foot_lock=self.foot_lock)
+                            foot_lock=self.foot_lock, network_x0=raw)
+        if raw:
+            record_network_errors(self.network_errors, "TG", raw["tg_metric"][..., :3], start_metric, goal_metric)
+            record_network_errors(self.network_errors, "AG-obj", raw["ag_metric"][..., OBJ_POS], start_metric,
+                                  goal_metric)
         return (out["features_metric"].detach().cpu().double().numpy(), _denormalize_paths(pipe, out["tg_paths"]))
 
 
@@ -86,6 +111,7 @@ class ChoisWindows:
             raise DechoiError(f"CHOIS-style weights expect {generator.denoiser.config.text_dim}-d text features, "
                               f"encoder gives {text_encoder.dim}")
         self.gen, self.text_encoder, self.name = generator.eval(), text_encoder, name
+        self.network_errors: dict | None = None  # a dict: record_network_errors of every window ("CHOIS-style")
 
     def generate(self, start_metric, goal_metric, bps, texts, sampler, steps, seed):
         from dechoi_ros.diffusion.masks import start_goal_mask
@@ -98,9 +124,13 @@ class ChoisWindows:
         cond[:, 0] = gen.normalize(start_metric)
         cond[:, -1, OBJ_POS] = (torch.as_tensor(goal_metric, dtype=torch.float32) - lo) / (hi - lo) * 2 - 1
         g = torch.Generator().manual_seed(int(seed))
+        raw = {} if self.network_errors is not None else None
         with torch.no_grad():
             x = gen.sample(cond, bps, self.text_encoder.encode(texts), make_sampler(sampler, steps), g,
-                           mask=start_goal_mask(WINDOW))
+                           mask=start_goal_mask(WINDOW), raw_x0=raw)
+        if raw:
+            record_network_errors(self.network_errors, "CHOIS-style", gen.denormalize(raw["x0"])[..., OBJ_POS],
+                                  start_metric, goal_metric)
         feats = gen.denormalize(x).detach().cpu().double().numpy()
         return feats, np.concatenate([feats[..., OBJ_POS], feats[..., ROOT_POS]], axis=-1)
 
