@@ -283,3 +283,12 @@ def test_cli_passes_init_weights_to_the_run(tmp_path, monkeypatch):
                  "--out", str(tmp_path / "run"), "--adversarial", "--adv-lambda", "0.02",
                  "--init-weights", shipped, "--no-progress"]) == 0
     assert seen["init_weights"] == shipped and seen["adversarial"] is True and seen["adv_lambda"] == 0.02
+
+
+def test_resuming_a_plain_run_with_adversarial_on_starts_a_fresh_discriminator(tmp_path):
+    _adv_trainer(_adv_cfg(tmp_path / "r", adversarial=False, max_steps=2, val_every=0)).train(progress=False)
+    tr = _adv_trainer(_adv_cfg(tmp_path / "r", max_steps=3, val_every=0))
+    tr.train(resume=True, progress=False)
+    assert tr.step == 3 and tr.adversary.lam.updates == 1
+    assert any("fresh discriminator" in r.get("note", "") for r in tr.history)
+    assert torch.load(tmp_path / "r" / "disc.pt", weights_only=True)["meta"]["step"] == 3

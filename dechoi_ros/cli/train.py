@@ -31,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="output folder (overrides out_dir of the config)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt if it exists")
     p.add_argument("--overwrite", action="store_true",
-                   help="delete an earlier run in OUT (last.pt, ema.pt, log.jsonl) and start over")
+                   help="delete an earlier run in OUT (last.pt, ema.pt, log.jsonl, disc.pt) and start over")
     p.add_argument("--init-from", help="warm start from another run's last.pt (other data; this data's stats)")
     p.add_argument("--init-weights", metavar="PATH",
                    help="start a fresh run from a shipped weights file (e.g. dechoi_ros/assets/checkpoints/ag.pt), "
