@@ -175,8 +175,13 @@ def test_guidance_option_changes_only_the_guided_rows(windows, gens):
     guided = generate("dechoi", *args, seed=0, guidance={})
     assert np.array_equal(plain, off)  # a guidance that does nothing leaves the samples alone
     assert np.abs(guided - plain).max() > 1e-4
-    assert "chois" not in GUIDED_METHODS
-    assert np.array_equal(generate("chois", *args, seed=0), generate("chois", *args, seed=0, guidance={}))
+    # the tables guide the CHOIS-style row only when asked (TableConfig.guidance_rows); generate() then runs the
+    # AG hook on that network's own x0, conditions kept
+    assert "chois" not in GUIDED_METHODS and "chois" not in TableConfig(guidance=True).guided_methods()
+    chois_plain = generate("chois", *args, seed=0)
+    chois_guided = generate("chois", *args, seed=0, guidance={})
+    assert np.abs(chois_guided - chois_plain).max() > 1e-4
+    assert np.allclose(chois_guided[:, 0], windows.features[:, 0], atol=1e-4)
 
 
 def test_guidance_setting_is_validated_in_one_line(tmp_path):

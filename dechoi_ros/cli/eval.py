@@ -68,6 +68,34 @@ def register(subparsers) -> None:
         tab.add_argument("--name", help="file stem of the outputs (default: the config's name)")
         tab.add_argument("--title", help="table title (default: the config's)")
         tab.set_defaults(func=_table, table=name)
+
+    abl = verbs.add_parser(
+        "ablation", help="ablation tables on equal training budgets (table5, table7, decoupled): train, then score",
+        description="Train each row's recipe into RUNS/<recipe>/ (resumable; a finished run is reused, rows that "
+                    "share a recipe train once), score the rows on the first test windows and write "
+                    "OUT_DIR/<table>.md / .csv (see dechoi_ros/evaluation/ablation.py). table5: the AG fine-tuned "
+                    "from the shipped AG, token/cross text x adversarial on/off; table7: fixed lambda_G vs the "
+                    "adaptive rule; decoupled: CHOIS-style N steps vs TG N/2 + AG N/2 from scratch, guidance off/on.")
+    abl.add_argument("table", choices=("table5", "table7", "decoupled"), help="which table")
+    abl.add_argument("--data", required=True, help="dataset folder (training data and the test windows)")
+    abl.add_argument("--out-dir", dest="out_dir", default="docs/results", help="where <table>.md / .csv go")
+    abl.add_argument("--runs", default="runs/ablation", help="training runs and kept scores (default runs/ablation)")
+    only = abl.add_mutually_exclusive_group()
+    only.add_argument("--train-only", action="store_true", help="train the selected rows' recipes, score nothing")
+    only.add_argument("--eval-only", action="store_true", help="score rows whose runs have finished, train nothing")
+    abl.add_argument("--rows", help="comma-separated row names (default: all; two processes can split the rows)")
+    abl.add_argument("--steps", type=int_range(1, 10**7),
+                     help="training steps: table5/table7 the AG fine-tuning (default 150), decoupled N (default 600)")
+    abl.add_argument("--batch-size", type=int_range(1, MAX_BATCH_SIZE), dest="batch_size",
+                     help="training batch (default 32)")
+    abl.add_argument("--lr", type=float_range(0.0, 1.0, lo_open=True),
+                     help="Adam lr (default: 1e-4 fine-tuning; decoupled: the configs' 3e-4)")
+    abl.add_argument("--windows", type=int_range(1, 100000), default=64, help="first N test windows (default 64)")
+    abl.add_argument("--workers", type=workers_type, default=2, help="metric worker processes (default 2)")
+    abl.add_argument("--threads", type=int_range(1, 256), default=1, help="torch threads of the trainings (default 1)")
+    abl.add_argument("--evaluator", help="evaluator weights (default: shipped)")
+    abl.add_argument("--no-progress", action="store_true", help="no progress bars")
+    abl.set_defaults(func=_ablation)
     parser.set_defaults(func=lambda args: parser.print_help() or 1)
 
 
@@ -117,6 +145,29 @@ def _switch(flag: bool | None, config: str | None, key: str = "guidance"):
         if isinstance(value, dict):
             return value
     return True
+
+
+def _ablation(args: argparse.Namespace) -> int:
+    from dechoi_ros.errors import DechoiError
+    from dechoi_ros.evaluation.ablation import AblationOptions, run_ablation
+
+    if not Path(args.data).is_dir():
+        raise DechoiError(f"--data {args.data}: no such dataset folder")
+    if args.evaluator and not Path(args.evaluator).is_file():
+        raise DechoiError(f"--evaluator {args.evaluator}: no such weights file")
+    rows = None if args.rows is None else [r.strip() for r in args.rows.split(",") if r.strip()]
+    opts = AblationOptions(table=args.table, data_dir=args.data, runs_dir=args.runs, out_dir=args.out_dir, rows=rows,
+                           train=not args.eval_only, evaluate=not args.train_only, steps=args.steps,
+                           batch_size=args.batch_size, lr=args.lr, windows=args.windows, workers=args.workers,
+                           threads=args.threads, evaluator=args.evaluator or "", command=_command(),
+                           progress=not args.no_progress)
+    result = run_ablation(opts)
+    for kind, path in result.paths.items():
+        print(f"wrote {kind}: {path}")
+    print(json.dumps({"table": args.table, "trained": result.trained, "reused": result.reused, "busy": result.busy,
+                      "stopped": result.stopped, "scored": result.scored, "cached": result.cached,
+                      "skipped": result.skipped}))
+    return 1 if result.stopped else 0
 
 
 def _table(args: argparse.Namespace) -> int:

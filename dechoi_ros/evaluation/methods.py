@@ -98,6 +98,11 @@ def _record(errors: dict[str, np.ndarray], sl: slice, which: str, centroid, gt_m
 
 #: Rows whose motions come from the action generator, so AG guidance can apply to them.
 GUIDED_METHODS = ("linear", "dechoi", "oracle")
+#: Rows that can take the guidance when asked (``TableConfig.guidance_rows``): the AG rows, and the CHOIS-style row,
+#: whose network denoises the same 216 features, so the AG reconstruction hook runs on its x0 estimates (its own
+#: normalisation and start + goal mask); it has no separate path stage, so the TG path projection
+#: (``GuidanceConfig.rest_reach``) has nothing to act on there.
+GUIDABLE_METHODS = ("chois",) + GUIDED_METHODS
 
 
 def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np.ndarray, texts: list[str],
@@ -110,7 +115,8 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
 
     ``guidance`` (a dict of :class:`dechoi_ros.guidance.GuidanceConfig` fields, ``{}`` = its
     defaults; None = off) adds the AG reconstruction guidance hook to the rows in
-    :data:`GUIDED_METHODS`, with the windows' ``rest_offsets`` (N, 24, 3) when given.
+    :data:`GUIDABLE_METHODS` (the CHOIS-style row: the same hook on its own x0, no path projection),
+    with the windows' ``rest_offsets`` (N, 24, 3) when given.
     ``on_batch(slice, features)`` sees each finished batch (to score it while the next is sampled).
     ``network_errors``: a dict that receives (N,) arrays in metres, NaN where a row has no such network:
     ``T_s_net`` / ``T_e_net`` (the path network's own last-step x0 object centroid at frame 0 / T-1 against
@@ -152,9 +158,15 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
             cond[:, -1, OBJ_POS] = norm[:, -1, OBJ_POS]
             g = torch.Generator().manual_seed(batch_seed)
             raw: dict | None = {} if network_errors is not None else None
+            hook = None
+            if guidance is not None:  # the AG hook on the single network's 216-feature x0 (no path stage)
+                from dechoi_ros.guidance import make_guidance_hook
+
+                offsets = None if rest_offsets is None else torch.as_tensor(np.asarray(rest_offsets[sl], np.float32))
+                hook = make_guidance_hook(gen, batch_bps, dict(guidance), offsets)
             with torch.no_grad():
                 x = gen.sample(cond, batch_bps, text, make_sampler(sampler, steps), g,
-                               mask=start_goal_mask(norm.shape[1]), raw_x0=raw)
+                               mask=start_goal_mask(norm.shape[1]), raw_x0=raw, x0_hook=hook)
             feats = gen.denormalize(x)
             if raw:
                 _record(network_errors, sl, "net", gen.denormalize(raw["x0"])[..., OBJ_POS], metric)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.evaluation.methods import GUIDED_METHODS, METHODS, Generators, generate
+from dechoi_ros.evaluation.methods import GUIDABLE_METHODS, GUIDED_METHODS, METHODS, Generators, generate
 from dechoi_ros.evaluation.options import load_options
 from dechoi_ros.evaluation.testset import TestWindows
 from dechoi_ros.settings import repo_relative
@@ -73,6 +73,8 @@ class TableConfig:
     workers: int = 1                     # metric worker processes (spawn) scoring while the next batch samples
     guidance: Any = False                # AG reconstruction guidance on linear/dechoi/oracle: false, true or
                                          # a mapping of dechoi_ros.guidance.GuidanceConfig fields
+    guidance_rows: list[str] | None = None  # the rows guidance applies to (None: linear, dechoi, oracle); may
+                                         # name chois (the AG hook on its own x0; GUIDABLE_METHODS)
     foot_lock: Any = False               # foot planting after sampling on linear/dechoi/oracle: false, true or a
                                          # mapping of dechoi_ros.synthesis.foot_lock.FootLockConfig fields
     out_dir: str = "docs/results"
@@ -88,8 +90,18 @@ class TableConfig:
         if isinstance(cfg.workers, bool) or not isinstance(cfg.workers, int) or cfg.workers < 1:
             raise DechoiError(f"{path}: workers must be a positive integer, got {cfg.workers!r}")
         cfg.guidance_options()  # fail now, with one line, on a bad guidance setting
+        cfg.guided_methods()
         cfg.foot_lock_options()
         return cfg
+
+    def guided_methods(self) -> tuple[str, ...]:
+        """The rows the guidance applies to (``guidance_rows``; default :data:`GUIDED_METHODS`)."""
+        if self.guidance_rows is None:
+            return GUIDED_METHODS
+        rows = self.guidance_rows
+        if isinstance(rows, str) or not isinstance(rows, (list, tuple)) or any(m not in GUIDABLE_METHODS for m in rows):
+            raise DechoiError(f"evaluation guidance_rows must be a list of {', '.join(GUIDABLE_METHODS)}, got {rows!r}")
+        return tuple(rows)
 
     def foot_lock_options(self):
         """The :class:`~dechoi_ros.synthesis.foot_lock.FootLockConfig` for :func:`generate` (None = off)."""
@@ -187,10 +199,13 @@ def _score_jobs(windows: TestWindows, pred: np.ndarray, sl: slice, body_model: s
 
 
 def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Generators | None = None,
-              evaluator=None, progress: bool = True, write: bool = True, command: str | None = None) -> TableResult:
+              evaluator=None, progress: bool = True, write: bool = True, command: str | None = None,
+              gt_cache: dict | None = None) -> TableResult:
     """Compute every row of ``cfg`` and (``write``) save Markdown, CSV, JSON and bar plots under ``cfg.out_dir``.
 
-    ``command`` (the command line that ran it) is stated in the notes."""
+    ``command`` (the command line that ran it) is stated in the notes. ``gt_cache``: a dict kept across calls on
+    the same windows, evaluator and body model (e.g. one table's rows scored one call each): the GT reference row
+    (its metrics and the evaluator features FID needs) is scored once and reused."""
     import torch
     from tqdm import tqdm
 
@@ -239,11 +254,19 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
                     notes.append(f"{label}: not measured - {reason}.")
                 continue
             seeds = [0] if method == "gt" else list(cfg.seeds)
+            gt_key = (windows.source, len(windows), tuple(windows.text), cfg.body_model, id(evaluator))
+            if method == "gt" and gt_cache is not None and gt_cache.get("key") == gt_key:
+                gt_emb, per_seq["gt"] = gt_cache["emb"], gt_cache["per_seq"]
+                timings["gt"] = dict(gt_cache["timings"], cached=True)
+                if "gt" in cfg.methods:
+                    rows.append(gt_cache["row"])
+                bar.update(2 * len(windows))
+                continue
             t_row = time.time()
             seq_metrics, r_prec, fids, divs = [], [], [], []
             t_gen = 0.0
             row_stage = {k: 0.0 for k in stage}
-            guide = guidance if method in GUIDED_METHODS else None
+            guide = guidance if method in cfg.guided_methods() else None
             for seed in seeds:
                 def score(sl, feats, _gt=(method == "gt")):
                     for job in _score_jobs(windows, feats, sl, cfg.body_model, _gt):
@@ -278,9 +301,12 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
                                **{k: round(v, 1) for k, v in row_stage.items()}, "seeds": len(seeds)}
             for k in stage:
                 stage[k] += row_stage[k]
+            row = Table1Row.from_sequences(label, seq_metrics, r_prec=float(np.mean(r_prec)),
+                                           fid=float(np.mean(fids)), div=float(np.mean(divs)))
             if method in cfg.methods:
-                rows.append(Table1Row.from_sequences(label, seq_metrics, r_prec=float(np.mean(r_prec)),
-                                                     fid=float(np.mean(fids)), div=float(np.mean(divs))))
+                rows.append(row)
+            if method == "gt" and gt_cache is not None:
+                gt_cache.update(key=gt_key, emb=gt_emb, per_seq=seq_metrics, timings=timings["gt"], row=row)
     finally:
         bar.close()
         scorer.close()
@@ -289,7 +315,8 @@ def run_table(cfg: TableConfig, windows: TestWindows | None = None, gens: Genera
         "data": windows.source, "windows": len(windows), "methods": cfg.methods, "loaded": loaded,
         "sampler": cfg.sampler, "steps": cfg.steps, "seeds": cfg.seeds, "wall_s": round(wall, 1),
         "timings": timings, "stage_cpu_s": {k: round(v, 1) for k, v in stage.items()}, "workers": scorer.workers,
-        "guidance": guidance, "foot_lock": None if foot_lock is None else foot_lock.to_dict(),
+        "guidance": guidance, "guidance_rows": list(cfg.guided_methods()),
+        "foot_lock": None if foot_lock is None else foot_lock.to_dict(),
         "batch_size": cfg.batch_size, "body_model": repr(body_model),
         "torch_threads": torch.get_num_threads(),
         "python": platform.python_version(), "config": asdict(cfg), "command": command,
@@ -318,7 +345,8 @@ def _describe(info: dict[str, Any]) -> list[str]:
                  f"{k[:-2]} {v:.0f} s" for k, v in info["stage_cpu_s"].items()) + "."]
     g = info.get("guidance")
     lines.append("Guidance: none." if not g else
-                 f"Guidance: AG reconstruction guidance on the {', '.join(GUIDED_METHODS)} rows "
+                 f"Guidance: AG reconstruction guidance on the "
+                 f"{', '.join(info.get('guidance_rows') or GUIDED_METHODS)} rows "
                  f"(dechoi_ros.guidance, {', '.join(f'{k}={v}' for k, v in g.items())}).")
     fl = info.get("foot_lock")
     lines.append("Foot planting: none (the AG's legs as sampled)." if not fl else

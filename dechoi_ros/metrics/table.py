@@ -105,9 +105,10 @@ class Table1Row:
         return cls(method=method, R_prec=r_prec, FID=fid, DIV=div,
                    num_sequences=len(per_sequence), **values)
 
-    def display_values(self) -> list[float]:
-        """Values in report units (cm for distances), in column order."""
-        return [getattr(self, c.field) * c.factor for c in COLUMNS]
+    def display_values(self, columns: Sequence[Column] | None = None) -> list[float]:
+        """Values in report units (cm for distances), in column order (``columns``: a subset of
+        :data:`COLUMNS`; None: all)."""
+        return [getattr(self, c.field) * c.factor for c in (COLUMNS if columns is None else columns)]
 
 
 def _header(col: Column, unicode_arrows: bool) -> str:
@@ -122,14 +123,16 @@ def _fmt(value: float, digits: int) -> str:
 
 
 def format_markdown(rows: Sequence[Table1Row], title: str | None = None,
-                    notes: Sequence[str] = ()) -> str:
-    """A Markdown table of ``rows`` (distances in cm, '-' where not measured)."""
-    head = ["Method", "N"] + [_header(c, True) for c in COLUMNS]
+                    notes: Sequence[str] = (), columns: Sequence[Column] | None = None) -> str:
+    """A Markdown table of ``rows`` (distances in cm, '-' where not measured); ``columns``: a subset of
+    :data:`COLUMNS` to show (None: all)."""
+    columns = COLUMNS if columns is None else tuple(columns)
+    head = ["Method", "N"] + [_header(c, True) for c in columns]
     lines = [f"## {title}", ""] if title else []
-    lines += ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * len(COLUMNS)) + "|"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * len(columns)) + "|"]
     for row in rows:
         cells = [row.method, str(row.num_sequences)]
-        cells += [_fmt(v, c.digits) for v, c in zip(row.display_values(), COLUMNS)]
+        cells += [_fmt(v, c.digits) for v, c in zip(row.display_values(columns), columns)]
         lines.append("| " + " | ".join(cells) + " |")
     if notes:
         lines += [""] + [f"- {n}" for n in notes]
@@ -137,22 +140,24 @@ def format_markdown(rows: Sequence[Table1Row], title: str | None = None,
 
 
 def write_markdown(rows: Sequence[Table1Row], path: str | Path, title: str | None = None,
-                   notes: Sequence[str] = ()) -> Path:
+                   notes: Sequence[str] = (), columns: Sequence[Column] | None = None) -> Path:
     """Write :func:`format_markdown` to ``path`` (parents created) and return the path."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(format_markdown(rows, title, notes), encoding="utf-8")
+    out.write_text(format_markdown(rows, title, notes, columns), encoding="utf-8")
     return out
 
 
-def write_csv(rows: Sequence[Table1Row], path: str | Path) -> Path:
-    """Write rows as CSV with unit-suffixed headers (``T_s_cm``, ``T_s_net_cm``), full precision, empty = NaN."""
+def write_csv(rows: Sequence[Table1Row], path: str | Path, columns: Sequence[Column] | None = None) -> Path:
+    """Write rows as CSV with unit-suffixed headers (``T_s_cm``, ``T_s_net_cm``), full precision, empty = NaN;
+    ``columns``: a subset of :data:`COLUMNS` (None: all)."""
+    columns = COLUMNS if columns is None else tuple(columns)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "num_sequences"] + [c.csv_header for c in COLUMNS])
+        writer.writerow(["method", "num_sequences"] + [c.csv_header for c in columns])
         for row in rows:
             writer.writerow([row.method, row.num_sequences]
-                            + ["" if math.isnan(v) else repr(float(v)) for v in row.display_values()])
+                            + ["" if math.isnan(v) else repr(float(v)) for v in row.display_values(columns)])
     return out
