@@ -55,6 +55,9 @@ def test_probe_measures_every_quantity_at_every_step(setup):
     assert s[5]["gt_obj_spread"] == pytest.approx(s[500]["gt_obj_spread"])
     assert res["loss"]["conditioned_channels_masked_out_of_loss"] is False
     assert res["loss"]["obj_pos_share_of_l1"] == pytest.approx(3 / 216)
+    for step in (5, 500):
+        l1 = res["ag_l1"][step]
+        assert 0 < l1["obj"] < l1["all"] and 0 < l1["root"] < l1["all"]
     text = format_markdown(res, "fixture")
     assert "| AG own object centroid vs given path, all frames |" in text and "t = 500" in text
 

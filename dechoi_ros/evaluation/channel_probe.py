@@ -82,9 +82,10 @@ def probe(pipe, features_metric: np.ndarray, bps: np.ndarray, texts: Sequence[st
     enc = pipe.text_encoder
     traj = list(TRAJ_CHANNELS)
     sums: dict[int, dict[str, float]] = {int(s): {} for s in noise_steps}
+    l1: dict[int, dict[str, float]] = {int(s): {} for s in noise_steps}
 
-    def add(step: int, key: str, value: torch.Tensor) -> None:
-        sums[step][key] = sums[step].get(key, 0.0) + float(value.double().sum())
+    def add(step: int, key: str, value: torch.Tensor, into=sums) -> None:
+        into[step][key] = into[step].get(key, 0.0) + float(value.double().sum())
 
     for start in range(0, n, batch_size):
         sl = slice(start, min(n, start + batch_size))
@@ -105,6 +106,12 @@ def probe(pipe, features_metric: np.ndarray, bps: np.ndarray, texts: Sequence[st
             x_t = sched.add_noise(ag_norm, noise_ag, t)
             x0 = pipe.ag(x_t, t, ag_cond, ag_mask, bps_t[sl], text)
             own, noisy = pipe.ag.denormalize(x0), pipe.ag.denormalize(x_t)
+            # the AG's L1 loss term on this prediction (normalised units): all channels, and the part of it
+            # (sum over the group's channels / 216) that the object centroid and the root contribute
+            err = (x0 - ag_norm).abs()
+            add(step, "all", err.mean((1, 2)), l1)
+            add(step, "obj", err[..., OBJ_POS].sum(-1).mean(1) / FEATURE_DIM, l1)
+            add(step, "root", err[..., ROOT_POS].sum(-1).mean(1) / FEATURE_DIM, l1)
             obj = _dist(own[..., OBJ_POS], gt_obj)
             add(step, "ag_obj", obj.mean(1))
             add(step, "ag_obj_start", obj[:, 0])
@@ -129,7 +136,8 @@ def probe(pipe, features_metric: np.ndarray, bps: np.ndarray, texts: Sequence[st
             add(step, "tg_obj_goal", obj[:, -1])
             add(step, "tg_root", _dist(own[..., ROOT_POS], gt_root).mean(1))
     steps = {s: {k: v / n * CM_PER_M for k, v in vals.items()} for s, vals in sums.items()}
-    return {"windows": n, "steps": steps, "loss": loss_weights_of_channels(pipe.ag)}
+    l1_terms = {s: {k: v / n for k, v in vals.items()} for s, vals in l1.items()}
+    return {"windows": n, "steps": steps, "ag_l1": l1_terms, "loss": loss_weights_of_channels(pipe.ag)}
 
 
 #: Rows of the Markdown table: (key, label).
@@ -161,10 +169,20 @@ def format_markdown(result: dict[str, Any], source: str = "", command: str = "")
     for key, label in ROWS:
         vals = [result["steps"][s].get(key, math.nan) for s in steps]
         lines.append(f"| {label} | " + " | ".join("-" if math.isnan(v) else f"{v:.2f}" for v in vals) + " |")
+    l1 = result.get("ag_l1", {})
+    if l1:
+        lines += ["", "The AG's L1 loss term on these predictions (normalised units) and the share of it that the object "
+                  "centroid and the root channels carry:", "",
+                  "| L1 term | " + " | ".join(f"t = {s}" for s in steps) + " |", "|---|" + "---:|" * len(steps),
+                  "| all 216 channels | " + " | ".join(f"{l1[s]['all']:.4f}" for s in steps) + " |",
+                  "| object centroid part (share) | " + " | ".join(
+                      f"{l1[s]['obj']:.4f} ({100 * l1[s]['obj'] / l1[s]['all']:.1f}%)" for s in steps) + " |",
+                  "| root part (share) | " + " | ".join(
+                      f"{l1[s]['root']:.4f} ({100 * l1[s]['root'] / l1[s]['all']:.1f}%)" for s in steps) + " |"]
     loss = result["loss"]
     lines += ["", f"AG loss: L1 (weight {loss['l1_weight']}) is the mean over all {loss['l1_channels']} channels, "
-              "the conditioned ones included (nothing is masked out), so the object centroid is 3 of 216 L1 "
-              f"channels ({100 * loss['obj_pos_share_of_l1']:.1f}% of the L1 term) and is in no other term; the root "
+              "the conditioned ones included (nothing is masked out), so the object centroid is 3 of the 216 L1 "
+              "channels (its measured share of the term is above) and is in no other term; the root "
               f"is 3 of 216 L1 channels too but also drives the FK loss (weight {loss['fk_weight']}) on the global hand "
               "and foot positions."]
     if command:
