@@ -22,7 +22,7 @@ from dechoi_ros.errors import DechoiError
 from dechoi_ros.evaluation.methods import GUIDABLE_METHODS, GUIDED_METHODS, METHODS, Generators, generate
 from dechoi_ros.evaluation.options import load_options
 from dechoi_ros.evaluation.testset import TestWindows
-from dechoi_ros.settings import repo_relative
+from dechoi_ros.settings import repo_relative, repo_relative_text
 
 #: What the table notes say about the metrics (written under every table; see dechoi_ros/metrics).
 METRIC_NOTES: tuple[str, ...] = (
@@ -355,7 +355,7 @@ def _describe(info: dict[str, Any]) -> list[str]:
     for key, value in info["loaded"].items():
         lines.append(f"Weights {key}: {value}.")
     if info.get("command"):
-        lines.append(f"Command: `{info['command']}`.")
+        lines.append(f"Command: `{repo_relative_text(info['command'])}`.")
     return lines
 
 
