@@ -120,7 +120,9 @@ def _command(cfg: LongBenchConfig, out_dir: Path) -> str:
         parts.append(f"--checkpoints {cfg.checkpoints}")
     if cfg.chois:
         parts.append(f"--chois {cfg.chois}")
-    return " ".join(parts)
+    from dechoi_ros.settings import repo_relative_text
+
+    return repo_relative_text(" ".join(parts))
 
 
 def run_long_benchmark(out_dir: str | Path, cfg: LongBenchConfig | None = None, progress: bool = True) -> dict:
@@ -181,7 +183,9 @@ def run_long_benchmark(out_dir: str | Path, cfg: LongBenchConfig | None = None, 
 
             gen, meta = load_generator(path)
             generators["chois"] = ChoisWindows(gen, pipeline.text_encoder)
-            notes[CHOIS] = f"weights {path} (step {meta.get('step', '?')})"
+            from dechoi_ros.settings import repo_relative
+
+            notes[CHOIS] = f"weights {repo_relative(path)} (step {meta.get('step', '?')})"
 
     # ---- long sequences, one batched driver call per generator
     jobs: dict[tuple[int, str], SequenceAlongPlan] = {}
