@@ -118,8 +118,8 @@ def test_batched_window_matches_the_single_api(windows):
 
     req = first_request(straight(40), steps=STEPS, seed=3)
     req = replace(req, goal=[1.5, 0.2, 0.9])
-    one = synthesize(req, pipeline=windows.pipeline)  # with the request's (default) guidance
-    guided = DecHOIWindows(windows.pipeline, guidance=req.guidance_config())
+    one = synthesize(req, pipeline=windows.pipeline)  # with the request's (default) guidance and foot planting
+    guided = DecHOIWindows(windows.pipeline, guidance=req.guidance_config(), foot_lock=req.foot_lock_config())
     batched = synthesize_batch([req], guided, "dpm", STEPS, seed=3)
     assert np.allclose(batched[0].joints, one.joints, atol=1e-5)
     assert np.allclose(batched[0].obj_trans, one.obj_trans, atol=1e-5)
