@@ -144,7 +144,12 @@ def test_tables_are_written_with_their_rows_and_columns(tmp_path, inputs, trains
         assert math.isfinite(run[name]["scores"]["T_s_net"]) and math.isfinite(run[name]["scores"]["FS"])
     # the CHOIS-style row takes the guidance too: its guided scores differ
     assert run["chois"]["scores"]["MPJPE"] != run["chois_guided"]["scores"]["MPJPE"]
-    # scores are kept: a re-run trains and scores nothing and writes the same rows
+    # scores are kept: a re-run trains and scores nothing and writes the same rows, also after a weights file's
+    # metadata was rewritten (scores are keyed by the network, not the file's bytes)
+    ema = tmp_path / "runs" / "scratch_tg" / "ema.pt"
+    payload = torch.load(ema, weights_only=True)
+    payload["meta"]["note"] = "metadata rewritten"
+    torch.save(payload, ema)
     trains.clear()
     again = _run(_opts(tmp_path, inputs, "decoupled", windows=2, train=False), inputs)
     assert trains == [] and again.cached == res.scored and not again.scored

@@ -427,15 +427,34 @@ def _guidance_settings(row: Row) -> dict | None:
     return GuidanceConfig().to_dict()
 
 
+_WEIGHT_DIGESTS: dict[tuple, str] = {}
+
+
+def weights_digest(path: str | Path) -> str:
+    """``sha256:<hex>`` of a weights file's network (config and tensors, not its metadata: a model card path
+    rewritten in the file keeps its scores), memoised per (path, size, mtime) within a process."""
+    import numpy as np
+
+    path = Path(path)
+    st = path.stat()
+    memo = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if memo not in _WEIGHT_DIGESTS:
+        data = _load(path)
+        h = hashlib.sha256(json.dumps(data.get("config"), sort_keys=True, default=str).encode())
+        for name, tensor in sorted(data.get("state_dict", {}).items()):
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(tensor.detach().cpu().float().numpy()).tobytes())
+        _WEIGHT_DIGESTS[memo] = "sha256:" + h.hexdigest()
+    return _WEIGHT_DIGESTS[memo]
+
+
 def score_key(row: Row, opts: AblationOptions, data_source: str, evaluator_id: str) -> dict[str, Any]:
     """Everything a row's scores depend on (the weights by digest, the windows, sampler, guidance, evaluator)."""
-    from dechoi_ros.io_safety import file_digest
-
     weights = {}
     for net, path in _row_weights(row, opts).items():
         if not Path(path).is_file():
             raise DechoiError(f"{row.name}: no {net} weights at {repo_relative(path)}")
-        weights[net] = file_digest(path)
+        weights[net] = weights_digest(path)
     return {"method": row.method, "weights": weights, "data": data_source, "windows": int(opts.windows),
             "sampler": SCORE_SAMPLER, "steps": SCORE_STEPS, "seeds": list(SCORE_SEEDS),
             "guidance": _guidance_settings(row), "foot_lock": None, "evaluator": evaluator_id}
