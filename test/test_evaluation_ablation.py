@@ -123,9 +123,15 @@ def test_an_unfinished_run_continues_and_rows_selects(tmp_path, inputs, trains):
 
 
 def test_tables_are_written_with_their_rows_and_columns(tmp_path, inputs, trains):
-    opts = _opts(tmp_path, inputs, "decoupled", windows=2)
-    res = _run(opts, inputs)
-    assert res.scored == ["chois", "chois_guided", "dechoi", "dechoi_guided"] and not res.skipped
+    # one row first (as one of two processes splitting the rows): the others are empty, with a note
+    part = _run(_opts(tmp_path, inputs, "decoupled", windows=2, rows=["chois"]), inputs)
+    assert part.scored == ["chois"] and trains == ["scratch_chois"]
+    md = (tmp_path / "results" / "decoupled.md").read_text()
+    assert "| DecHOI TG 1 + AG 1 steps, guidance | 0 | - |" in md
+    assert "Not scored yet: chois_guided (not scored yet), dechoi (run <tmp>/" in md
+    res = _run(_opts(tmp_path, inputs, "decoupled", windows=2), inputs)
+    assert res.scored == ["chois_guided", "dechoi", "dechoi_guided"] and res.cached == ["chois"]
+    assert res.reused == ["scratch_chois"] and not res.skipped
     md = (tmp_path / "results" / "decoupled.md").read_text()
     header = md.splitlines()[2]
     assert [c.strip().split(" [")[0].split(" ↓")[0].split(" ↑")[0] for c in header.strip("|").split("|")] == \
@@ -152,15 +158,15 @@ def test_tables_are_written_with_their_rows_and_columns(tmp_path, inputs, trains
     torch.save(payload, ema)
     trains.clear()
     again = _run(_opts(tmp_path, inputs, "decoupled", windows=2, train=False), inputs)
-    assert trains == [] and again.cached == res.scored and not again.scored
+    assert trains == [] and again.cached == ["chois", "chois_guided", "dechoi", "dechoi_guided"]
+    assert not again.scored
     assert (tmp_path / "results" / "decoupled.csv").read_text().splitlines()[1:] == csv[1:]
 
 
-def test_rows_not_trained_yet_are_empty_with_a_note(tmp_path, inputs):
+def test_eval_only_before_any_training_writes_no_table(tmp_path, inputs):
     res = _run(_opts(tmp_path, inputs, "table7", train=False, rows=["lambda_0.01"]), inputs)
     assert list(res.skipped) == ["lambda_0.01"] and res.skipped["lambda_0.01"].endswith("is not trained")
-    md = (tmp_path / "results" / "table7.md").read_text()
-    assert "| lambda_G = 0.01 (fixed) | 0 | - |" in md and "Not scored yet: lambda_0.01" in md
+    assert not res.paths and not (tmp_path / "results").exists()  # a committed table is not emptied
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -192,6 +198,25 @@ def test_cli_option_errors_exit_2_in_one_line(tmp_path, capsys, argv, match):
     err = capsys.readouterr().err.strip()
     assert match in err and "\n" not in err
     assert not (tmp_path / "runs").exists()
+
+
+def test_the_chois_guidance_view_holds_the_networks_own_paths():
+    """The AG hook on the CHOIS-style x0 moves the body, never the start frame, goal or the object / root paths."""
+    from dechoi_ros.diffusion.masks import TRAJ_CHANNELS
+    from dechoi_ros.evaluation.methods import HeldPathsView
+    from dechoi_ros.guidance import make_guidance_hook
+    from dechoi_ros.models.generators import make_generator
+
+    data, lo, hi = window_tensors(2, frames=16, seed=2)
+    gen = make_generator("chois", width=16, layers=1, heads=2, text_dim=16)
+    gen.set_normalization(lo, hi)
+    view = HeldPathsView(gen)
+    mask = view.condition_mask(16)
+    assert mask[:, list(TRAJ_CHANNELS)].all() and mask[0].all() and not mask[1:].all()
+    x0 = data.batch(torch.arange(2))["features"] + 0.05 * torch.randn(2, 16, 216)
+    out = make_guidance_hook(view, data.batch(torch.arange(2))["bps"], {"contact_gate": 5.0})(x0)
+    assert torch.equal(out[..., list(TRAJ_CHANNELS)], x0[..., list(TRAJ_CHANNELS)]) and torch.equal(out[:, 0], x0[:, 0])
+    assert (out - x0).abs().max() > 1e-5 and torch.isfinite(out).all()
 
 
 def test_guidance_rows_of_a_table_config_are_checked():

@@ -657,13 +657,15 @@ def _budget_notes(table: str, rows: list[Row], opts: AblationOptions) -> list[st
             f"decoupling); CHOIS-style text as a token, TG and AG cross-attention, as their configs. " + common,
             "Guidance rows: the DecHOI row gets the AG reconstruction guidance (GuidanceConfig defaults) and the TG "
             "path projection (rest_reach); the CHOIS-style row gets the same AG reconstruction hook on its own x0 "
-            "estimates (all 216 features under its start + goal mask, its own normalisation), but no path "
-            "projection: it has no separate path stage whose x0 that projection could act on, and its object path "
-            "is part of the same x0 the hook refines (the hook moves hands and body, not the object pose)."]
+            "estimates (its own normalisation), with its own object-centroid and root path estimate of each step "
+            "held as the AG's given paths are (dechoi_ros/evaluation/methods.py HeldPathsView: with the root free "
+            "the hook diverges), but no path projection: it has no separate path stage whose x0 that projection "
+            "could act on."]
 
 
 def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> dict[str, str]:
-    """Markdown, CSV and a JSON of every row scored so far (others empty, with a note), with the notes."""
+    """Markdown, CSV and a JSON of every row scored so far (others empty, with a note), with the notes; nothing
+    while no row has been scored."""
     from dechoi_ros.evaluation.runner import METRIC_NOTES
     from dechoi_ros.io_safety import RunLock, atomic_write_json
     from dechoi_ros.metrics import write_csv, write_markdown
@@ -686,8 +688,10 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
             gt = gt or data.get("gt")
             if data.get("command") and data["command"] not in commands:
                 commands.append(data["command"])
-        if gt is not None:
-            table_rows_out.insert(0, _table_row(gt, "GT (reference)"))
+        if gt is None:  # no row scored yet: an existing table is left as it is
+            _say(opts, f"no row scored yet; {opts.table} not written")
+            return {}
+        table_rows_out.insert(0, _table_row(gt, "GT (reference)"))
         first = next((v["scoring"] for v in per_row.values() if v["scoring"]), None)
         notes = []
         if opts.command and opts.command not in commands:

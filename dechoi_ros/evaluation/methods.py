@@ -99,10 +99,36 @@ def _record(errors: dict[str, np.ndarray], sl: slice, which: str, centroid, gt_m
 #: Rows whose motions come from the action generator, so AG guidance can apply to them.
 GUIDED_METHODS = ("linear", "dechoi", "oracle")
 #: Rows that can take the guidance when asked (``TableConfig.guidance_rows``): the AG rows, and the CHOIS-style row,
-#: whose network denoises the same 216 features, so the AG reconstruction hook runs on its x0 estimates (its own
-#: normalisation and start + goal mask); it has no separate path stage, so the TG path projection
+#: whose network denoises the same 216 features, so the AG reconstruction hook runs on its x0 estimates
+#: (:class:`HeldPathsView`); it has no separate path stage, so the TG path projection
 #: (``GuidanceConfig.rest_reach``) has nothing to act on there.
 GUIDABLE_METHODS = ("chois",) + GUIDED_METHODS
+
+
+class HeldPathsView:
+    """The CHOIS-style generator as the AG guidance hook sees it: its own normalisation, and its start + goal mask
+    plus the object-centroid and root path channels (:data:`TRAJ_CHANNELS`) held, as the AG's given paths are held.
+
+    The hook then refines the body along the network's own path estimate of that step, exactly what it does for
+    the AG along given paths. With the root free it diverges: the FK residual of every joint lands on the same
+    three root channels, so the fixed step overshoots and the error grows with each iteration (the shipped
+    chois.pt with the default settings: foot sliding of ~1 km per frame on the first 8 test windows; with the
+    paths held: F1 0.21 -> 0.64, P_hand 0.28 -> 0.19 cm, FS 0.60 -> 0.69 cm).
+    """
+
+    def __init__(self, gen) -> None:
+        self.gen = gen
+
+    def denormalize(self, features: torch.Tensor) -> torch.Tensor:
+        return self.gen.denormalize(features)
+
+    def normalize(self, features: torch.Tensor) -> torch.Tensor:
+        return self.gen.normalize(features)
+
+    def condition_mask(self, num_frames: int) -> torch.Tensor:
+        mask = self.gen.condition_mask(num_frames).clone()
+        mask[:, list(TRAJ_CHANNELS)] = True
+        return mask
 
 
 def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np.ndarray, texts: list[str],
@@ -159,11 +185,11 @@ def generate(method: str, gens: Generators, features_metric: np.ndarray, bps: np
             g = torch.Generator().manual_seed(batch_seed)
             raw: dict | None = {} if network_errors is not None else None
             hook = None
-            if guidance is not None:  # the AG hook on the single network's 216-feature x0 (no path stage)
+            if guidance is not None:  # the AG hook on the single network's x0, its own paths held (no path stage)
                 from dechoi_ros.guidance import make_guidance_hook
 
                 offsets = None if rest_offsets is None else torch.as_tensor(np.asarray(rest_offsets[sl], np.float32))
-                hook = make_guidance_hook(gen, batch_bps, dict(guidance), offsets)
+                hook = make_guidance_hook(HeldPathsView(gen), batch_bps, dict(guidance), offsets)
             with torch.no_grad():
                 x = gen.sample(cond, batch_bps, text, make_sampler(sampler, steps), g,
                                mask=start_goal_mask(norm.shape[1]), raw_x0=raw, x0_hook=hook)
