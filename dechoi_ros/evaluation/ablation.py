@@ -643,10 +643,11 @@ def _budget_notes(table: str, rows: list[Row], opts: AblationOptions) -> list[st
                          "feed-forward) takes, by name, the decoder layer's norm2 (before cross-attention; the "
                          "decoder's feed-forward norm is norm3). Within the same budget the token rows have to "
                          "learn that path, which the cross rows inherit.")
-        lines.append("Adversarial rows: contact-aware discriminator (dechoi_ros/models/discriminator.py, fresh at "
-                     "the start of each run, Adam lr 2e-5, 64 object points), one D step per generator step, hinge "
-                     "losses; adaptive lambda_G: EMA (0.98) of D's margin, x1.02 above 1.0, /1.02 below 0.25, kept "
-                     "in [0.01, 0.05], starting at 0.01 (dechoi_ros/training/adversarial.py).")
+        lines.append(f"Adversarial rows: contact-aware discriminator (dechoi_ros/models/discriminator.py, fresh at "
+                     f"the start of each run, Adam lr {cfg.adv_disc_lr:g}, {cfg.adv_points} object points), one D step "
+                     f"per generator step, hinge losses; adaptive lambda_G: EMA (0.98) of D's margin, x1.02 above "
+                     f"1.0, /1.02 below 0.25, kept in [0.01, 0.05], starting at 0.01 "
+                     f"(dechoi_ros/training/adversarial.py).")
         return lines
     chois = next(r for r in recs if r.kind == "chois")
     tg = next(r for r in recs if r.kind == "tg")
@@ -699,7 +700,8 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
         notes += [f"Command: `{repo_relative_text(c)}`." for c in commands]
         notes += _budget_notes(opts.table, rows, opts)
         windows = first["windows"] if first else opts.windows
-        notes.append(f"Scoring: the first {windows} test windows ({first['data'] if first else scoring_source(scoring)}), "
+        source = first["data"] if first else scoring_source(scoring)
+        notes.append(f"Scoring: the first {windows} test windows ({source}), "
                      f"sampler {SCORE_SAMPLER} {SCORE_STEPS} steps per generator, seed(s) {list(SCORE_SEEDS)}, one "
                      f"sample per window; foot planting off (the networks' own feet); guidance (dechoi_ros.guidance "
                      f"defaults) on every row unless its name says 'no guidance'. GT row: the reference windows.")
