@@ -176,3 +176,15 @@ def test_study_variants_name_foot_planting():
     assert parse_variant("default+feet") == (DEFAULT_GUIDANCE, FootLockConfig())
     config, feet = parse_variant('{"sliding": 2.0}')
     assert config.sliding == 2.0 and feet is None
+
+
+def test_the_start_height_does_not_become_a_floor_of_its_own(window):
+    """The first frame stands where it is, then settles onto the motion's floor: H_feet stays the motion's."""
+    glide = gliding(window, speed=0.004)
+    joints = joints_of(glide)
+    joints[1:, :, 2] += 0.02  # the generated body floats 2 cm above where it started
+    glide[:, JOINT_POS] = joints.reshape(len(glide), -1)
+    locked, plan = lock_feet(glide)
+    toes_before, toes_after = joints_of(glide)[:, [10, 11]], joints_of(locked)[:, [10, 11]]
+    assert abs(floor_height(toes_after) - floor_height(toes_before)) < 3e-3
+    assert np.array_equal(locked[0], glide[0])

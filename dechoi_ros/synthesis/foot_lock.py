@@ -133,13 +133,22 @@ def plan_feet(ankles: np.ndarray, toes: np.ndarray, floor: float | None = None,
                 if t >= t1:
                     swing[f] = None
                     if low[t1, f]:
-                        anchor[f], anchor_frame[f] = p1, t1
+                        anchor[f], anchor_frame[f] = p1, r1
                         state[f, t] = _PLANTED
-                        o_from[f, t], o_to[f, t], o_blend[f, t] = t1, t1, 0.0
+                        o_from[f, t], o_to[f, t], o_blend[f, t] = r1, r1, 0.0
                 continue
             if anchor[f] is None:
+                if low[t, f] and t == 0 and abs(drop[0, f]) >= 1e-3 and T > 1:
+                    # frame 0 is a condition and stands where it is; the foot then settles straight down (or up)
+                    # onto the motion's floor, so the start's own height does not become a floor of its own
+                    t1 = min(T - 1, config.swing_frames)
+                    land = ankles[0, f].copy()
+                    land[2] -= drop[0, f]
+                    swing[f] = (0, t1, ankles[0, f].copy(), land, 0, 0, False)
+                    state[f, 0] = _PLANTED
+                    continue
                 if low[t, f] and (t == 0 or abs(drop[t, f]) < 1e-3 or t >= T - 1):
-                    anchor[f], anchor_frame[f] = ankles[t, f].copy(), t  # frame 0 stands where it is
+                    anchor[f], anchor_frame[f] = ankles[t, f].copy(), t
                     state[f, t], target[f, t] = _PLANTED, anchor[f]
                     o_from[f, t] = o_to[f, t] = t
                 elif low[t, f]:  # touch down: settle onto the floor over one swing, no lift
