@@ -194,6 +194,24 @@ class ObjectPose:
         self.rotation = np.eye(3) if self.rotation is None else rotation_matrix(self.rotation, "object_pose.rotation")
 
 
+def _check_switch(value, name: str, config_cls):
+    """A switchable setting (guidance, foot_lock): None (the measured default), a bool, or a mapping of
+    ``config_cls`` fields (validated and stored as a plain dict); anything else is one DechoiError line."""
+    if value is None or isinstance(value, bool):
+        return value
+    if isinstance(value, dict):
+        return config_cls.from_dict(value).to_dict()
+    raise DechoiError(f"{name} must be true, false or a mapping of settings, got {value!r}")
+
+
+def _switch_config(value, config_cls, default_enabled: bool, default_config):
+    """The config a checked switch stands for, or None when it is off."""
+    if isinstance(value, dict):
+        return config_cls.from_dict(value)
+    enabled = default_enabled if value is None else value
+    return default_config if enabled else None
+
+
 @dataclass
 class SynthesisRequest:
     """One synthesis job; validated on construction (see the module docstring)."""
@@ -267,42 +285,26 @@ class SynthesisRequest:
         self._check_reach()
 
     def _check_guidance(self) -> None:
-        if self.guidance is None or isinstance(self.guidance, bool):
-            return
-        if isinstance(self.guidance, dict):
-            from dechoi_ros.guidance import GuidanceConfig
+        from dechoi_ros.guidance import GuidanceConfig
 
-            self.guidance = GuidanceConfig.from_dict(self.guidance).to_dict()
-            return
-        raise DechoiError(f"guidance must be true, false or a mapping of settings, got {self.guidance!r}")
+        self.guidance = _check_switch(self.guidance, "guidance", GuidanceConfig)
 
     def guidance_config(self):
         """The :class:`~dechoi_ros.guidance.GuidanceConfig` to sample with, or None when guidance is off."""
         from dechoi_ros.guidance import DEFAULT_ENABLED, DEFAULT_GUIDANCE, GuidanceConfig
 
-        if isinstance(self.guidance, dict):
-            return GuidanceConfig.from_dict(self.guidance)
-        enabled = DEFAULT_ENABLED if self.guidance is None else self.guidance
-        return DEFAULT_GUIDANCE if enabled else None
+        return _switch_config(self.guidance, GuidanceConfig, DEFAULT_ENABLED, DEFAULT_GUIDANCE)
 
     def _check_foot_lock(self) -> None:
-        if self.foot_lock is None or isinstance(self.foot_lock, bool):
-            return
-        if isinstance(self.foot_lock, dict):
-            from dechoi_ros.synthesis.foot_lock import FootLockConfig
+        from dechoi_ros.synthesis.foot_lock import FootLockConfig
 
-            self.foot_lock = FootLockConfig.from_dict(self.foot_lock).to_dict()
-            return
-        raise DechoiError(f"foot_lock must be true, false or a mapping of settings, got {self.foot_lock!r}")
+        self.foot_lock = _check_switch(self.foot_lock, "foot_lock", FootLockConfig)
 
     def foot_lock_config(self):
         """The :class:`~dechoi_ros.synthesis.foot_lock.FootLockConfig` to plant the feet with, or None (off)."""
         from dechoi_ros.synthesis.foot_lock import DEFAULT_ENABLED, FootLockConfig
 
-        if isinstance(self.foot_lock, dict):
-            return FootLockConfig.from_dict(self.foot_lock)
-        enabled = DEFAULT_ENABLED if self.foot_lock is None else self.foot_lock
-        return FootLockConfig() if enabled else None
+        return _switch_config(self.foot_lock, FootLockConfig, DEFAULT_ENABLED, FootLockConfig())
 
     def _check_object(self) -> None:
         from dechoi_ros.objects.catalog import OBJECT_NAMES
