@@ -725,9 +725,10 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
         out = Path(opts.out_dir)
         md = write_markdown(table_rows_out, out / f"{opts.table}.md", TITLES[opts.table], notes, ABLATION_COLUMNS)
         csv = write_csv(table_rows_out, out / f"{opts.table}.csv", ABLATION_COLUMNS)
-        js = atomic_write_json(out / f"{opts.table}_run.json", {"table": opts.table, "title": TITLES[opts.table],
-                                                                 "rows": per_row, "gt": gt, "notes": notes},
-                               indent=1)
+        record = {"table": opts.table, "title": TITLES[opts.table], "rows": per_row, "gt": gt, "notes": notes}
+        # every path inside (run configs, init weights) relative to the repo, as the notes are
+        record = json.loads(repo_relative_text(json.dumps(record, default=str)))
+        js = atomic_write_json(out / f"{opts.table}_run.json", record, indent=1)
     return {"markdown": str(md), "csv": str(csv), "json": str(js)}
 
 
