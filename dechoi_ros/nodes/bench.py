@@ -17,7 +17,9 @@ to it from a client node in this process, exactly as a user's node would:
    predicted_obstacles message of a counterpart that crosses the current plan about 1-2 s
    ahead of the agent; publish -> the updated ``plan`` (and the node's own ``latency_ms``
    of the replan_events JSON); the goal is re-sent (after an empty prediction) between
-   repetitions. Target: median <= 50 ms.
+   repetitions. Target: median <= 50 ms. dynaplan runs on message stamps (``clock_progress: false``,
+   :func:`stamped_replan_config`), so a crossing that waits in a busy node's queue is still read at its
+   own time; everything else is the parameter file as given.
 4. obstacle_predictor: PoseArrays of 5 / 20 / 50 walking counterparts on obstacle_poses at
    10 Hz; publish -> predicted_obstacles carrying that stamp. Social-STGCNN (the default)
    in the live graph; the constant-velocity predictor in a standalone obstacle_predictor
@@ -252,6 +254,26 @@ def graph_env(domain_id: int) -> dict[str, str]:
 def launch_argv(mode: str, config: Path | None) -> list[str]:
     argv = [sys.executable, "-c", _LAUNCH, "launch", "--mode", mode]
     return argv + (["--config", str(config)] if config is not None else [])
+
+
+def stamped_replan_config(config: Path | None, out_dir: Path) -> Path:
+    """``config`` with dynaplan's ``clock_progress: false``, written into ``out_dir``.
+
+    Why: with the clock, dynaplan walks the agent along its plan between messages, so a crossing 1.2-2.4 s
+    ahead that waits longer than that in a busy node's queue is already behind the agent when it is read,
+    and the node rightly does not re-plan: the event would measure the queue, then miss. On message stamps
+    the crossing is read at the time it was sent; the decision and its cost are the same.
+    """
+    import yaml
+
+    from dechoi_ros.nodes.launcher import default_config
+
+    path = Path(config) if config is not None else default_config()
+    doc = yaml.safe_load(path.read_text()) or {}
+    doc.setdefault("/dechoi/dynaplan", {}).setdefault("ros__parameters", {})["clock_progress"] = False
+    out = Path(out_dir) / "bench_params.yaml"
+    out.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return out
 
 
 def predictor_argv(config: Path | None, predictor: str) -> list[str]:
@@ -625,8 +647,14 @@ def library_reference(goals: Sequence[Goal]) -> dict[str, Any]:
             "sampler": meta.get("sampler"), "steps": meta.get("steps"), "guidance": meta.get("guidance") is not None}
 
 
-def measure_replan(client: BenchClient, graph: GraphProcess, reps: int, seed: int, label: str) -> dict[str, Any]:
-    """Crossing predictions -> the updated plan, ``reps`` times (one goal each)."""
+def measure_replan(client: BenchClient, graph: GraphProcess, reps: int, seed: int, label: str,
+                   timeout_s: float = 5.0) -> dict[str, Any]:
+    """Crossing predictions -> the updated plan, ``reps`` times (one goal each).
+
+    ``timeout_s`` bounds each wait (the goal's plan, then the answer to the crossing). An event with no
+    answer in time is a miss; its row says what did come back after it (event kinds, plans), so a report
+    tells a slow node from one that decided not to re-plan.
+    """
     from tqdm import tqdm
 
     from msg_adapters.multidof import predictions_to_multidof
@@ -655,7 +683,7 @@ def measure_replan(client: BenchClient, graph: GraphProcess, reps: int, seed: in
             goal = client.pose(scene.goal)
             key = stamp_key(goal.header)
             client.pubs["goal"].publish(goal)
-            ok = client.wait(lambda: any(k == key for _, k, _ in box.plans), 5.0)
+            ok = client.wait(lambda: any(k == key for _, k, _ in box.plans), timeout_s)
             if ok:
                 with box.cv:
                     plan = next(m for _, k, m in box.plans if k == key)
@@ -663,7 +691,8 @@ def measure_replan(client: BenchClient, graph: GraphProcess, reps: int, seed: in
             client.pubs["agent_pose"].publish(client.pose(scene.start))
             time.sleep(0.3)
         if plan is None:
-            raise DechoiError(f"dynaplan sent no plan for a goal within 5 s (3 tries); log ({graph.log_path}):\n"
+            raise DechoiError(f"dynaplan sent no plan for a goal within {timeout_s:g} s (3 tries); log "
+                              f"({graph.log_path}):\n"
                               f"{graph.log_tail()}")
         xy = np.array([[p.pose.position.x, p.pose.position.y] for p in plan.poses])
         t_pose = np.array([time_to_ns(p.header.stamp) * 1e-9 for p in plan.poses])
@@ -683,10 +712,18 @@ def measure_replan(client: BenchClient, graph: GraphProcess, reps: int, seed: in
                        and e.get("kind") not in ("plan", "reached") and t >= t0), None)
             return (plan_t, ev) if plan_t is not None and ev is not None else None
 
-        got = client.wait(answered, 3.0)
+        got = client.wait(answered, timeout_s)
         if not got:
             misses += 1
-            rows.append({"plan_ms": None, "node_latency_ms": None, "kind": None, "crossing_ahead_s": ahead})
+            with box.cv:
+                seen = {"events": [{k: e.get(k) for k in ("kind", "goal_stamp", "latency_ms", "reason")}
+                                   for t, e in box.events[n_events:] if t >= t0],
+                        "plans_for_goal": sum(1 for t, k, _ in box.plans[n_plans:] if k == key and t >= t0)}
+            rows.append({"plan_ms": None, "node_latency_ms": None, "kind": None, "crossing_ahead_s": ahead,
+                         "miss": seen})
+            log(f"{label}: re-plan event {i + 1}: no answer within {timeout_s:g} s (crossing {ahead:.2f} s "
+                f"ahead; after it: {len(seen['events'])} event(s) {[e['kind'] for e in seen['events']]}, "
+                f"{seen['plans_for_goal']} plan(s) of this goal)")
             continue
         plan_t, ev = got
         rows.append({"plan_ms": (plan_t - t0) * 1e3, "node_latency_ms": ev.get("latency_ms"), "kind": ev.get("kind"),
@@ -703,14 +740,17 @@ def measure_replan(client: BenchClient, graph: GraphProcess, reps: int, seed: in
             kinds[r["kind"]] = kinds.get(r["kind"], 0) + 1
     overhead = [r["plan_ms"] - r["node_latency_ms"] for r in rows
                 if r["plan_ms"] is not None and r["node_latency_ms"] is not None]
-    return {"events": rows, "plan_ms": stats, "node_latency_ms": summary([r["node_latency_ms"] for r in rows]),
-            "first_plan_ms": rows[0]["plan_ms"] if rows else None, "topic_overhead_ms": summary(overhead),
-            "kinds": kinds, "misses": misses, "target_median_ms": TARGET_REPLAN_MS,
-            "met": stats["median"] is not None and stats["median"] <= TARGET_REPLAN_MS,
-            "scene": {"seed": scene.seed, "size_m": [round(float(s), 2) for s in scene.size_xy],
-                      "furniture": scene.furniture, "grid": list(scene.grid.shape),
-                      "resolution_m": scene.grid.resolution, "start": scene.start.round(3).tolist(),
-                      "goal": scene.goal.round(3).tolist()}}
+    result = {"events": rows, "plan_ms": stats, "node_latency_ms": summary([r["node_latency_ms"] for r in rows]),
+              "first_plan_ms": rows[0]["plan_ms"] if rows else None, "topic_overhead_ms": summary(overhead),
+              "kinds": kinds, "misses": misses, "target_median_ms": TARGET_REPLAN_MS,
+              "met": stats["median"] is not None and stats["median"] <= TARGET_REPLAN_MS,
+              "scene": {"seed": scene.seed, "size_m": [round(float(s), 2) for s in scene.size_xy],
+                        "furniture": scene.furniture, "grid": list(scene.grid.shape),
+                        "resolution_m": scene.grid.resolution, "start": scene.start.round(3).tolist(),
+                        "goal": scene.goal.round(3).tolist()}}
+    if misses:  # the graph's own words on what it did instead (its log is a temporary file)
+        result["graph_log_tail"] = graph.log_tail(40)
+    return result
 
 
 def counterparts(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -780,7 +820,7 @@ def measure_predictor(client: BenchClient, graph: GraphProcess, sizes: Sequence[
 # ---------------------------------------------------------------- one mode, one run
 def run_mode(mode: str, args, goals: Sequence[Goal], domain_id: int, log_dir: Path) -> dict[str, Any]:
     log(f"{mode}: starting the graph (dechoi launch --mode {mode}, ROS_DOMAIN_ID={domain_id})")
-    graph = GraphProcess(f"launch_{mode}", launch_argv(mode, args.config), graph_env(domain_id), log_dir)
+    graph = GraphProcess(f"launch_{mode}", launch_argv(mode, args.graph_config), graph_env(domain_id), log_dir)
     result: dict[str, Any] = {"mode": mode}
     try:
         with client_on(domain_id) as client:
@@ -807,7 +847,8 @@ def run_mode(mode: str, args, goals: Sequence[Goal], domain_id: int, log_dir: Pa
                 result["predictor"] = {"social-stgcnn": measure_predictor(
                     client, graph, args.counterparts, args.predictor_seconds, args.seed, f"{mode}: social-stgcnn")}
             if not args.skip_replan:
-                result["replan"] = measure_replan(client, graph, args.replans, args.seed, mode)
+                result["replan"] = measure_replan(client, graph, args.replans, args.seed, mode,
+                                                  args.replan_timeout)
                 r = result["replan"]
                 log(f"{mode}: re-plan median {_fmt(r['plan_ms']['median'], 1)} ms, p95 "
                     f"{_fmt(r['plan_ms']['p95'], 1)} ms (node {_fmt(r['node_latency_ms']['median'], 1)} ms), "
@@ -825,13 +866,12 @@ def run_replan_alone(args, domain_id: int, log_dir: Path) -> dict[str, Any]:
     (in the whole graph a goal also starts a long sequence in the generators)."""
     log(f"dynaplan alone: starting a standalone dynaplan node (ROS_DOMAIN_ID={domain_id})")
     argv = [sys.executable, "-m", "dechoi_ros.nodes.dynaplan", "--ros-args"]
-    if args.config is not None:
-        argv += ["--params-file", str(args.config)]
+    argv += ["--params-file", str(args.graph_config)]
     graph = GraphProcess("dynaplan_alone", argv, graph_env(domain_id), log_dir)
     try:
         with client_on(domain_id) as client:
             client.wait_for_graph(graph, ("dynaplan",), args.ready_timeout)
-            return measure_replan(client, graph, args.replans, args.seed, "dynaplan alone")
+            return measure_replan(client, graph, args.replans, args.seed, "dynaplan alone", args.replan_timeout)
     finally:
         graph.stop()
 
@@ -1022,7 +1062,9 @@ def render_markdown(r: dict[str, Any], json_name: str) -> str:
             f"across the current plan at {CROSSING_SPEED} m/s where the agent will be 1.2-2.4 s later; measured "
             "from publishing predicted_obstacles to receiving `plan` (the node's own `latency_ms` of "
             "replan_events is its message-in to plan-out time). The goal is re-sent after an empty prediction "
-            "before each event.",
+            "before each event. dynaplan runs with `clock_progress: false` (the agent moves at message stamps "
+            "only), so a crossing that waits in a busy node's queue is read at its own time, not after the "
+            "agent has walked past it.",
             "",
             "| mode | events | plan median (ms) | p95 (ms) | first event (ms) | node latency_ms median | p95 | "
             "topics' share, median (ms) | decisions | no re-plan |",
@@ -1111,6 +1153,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skip-replan", action="store_true", help="no re-plan events")
     p.add_argument("--skip-library", action="store_true", help="no in-process library reference")
     p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for one answer")
+    p.add_argument("--replan-timeout", type=float, default=5.0,
+                   help="seconds to wait for dynaplan's plan of a goal and for its answer to a crossing (default 5)")
     p.add_argument("--ready-timeout", type=float, default=300.0, help="seconds to wait for a graph to be ready")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID of the benchmark's graphs (default: 40-99 from the process id)")
@@ -1119,8 +1163,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.requests < 1 or args.replans < 0 or args.predictor_seconds <= 0:
-        raise DechoiError("--requests must be >= 1, --replans >= 0 and --predictor-seconds > 0")
+    if args.requests < 1 or args.replans < 0 or args.predictor_seconds <= 0 or args.replan_timeout <= 0:
+        raise DechoiError("--requests must be >= 1, --replans >= 0, --predictor-seconds > 0 and "
+                          "--replan-timeout > 0")
     if any(n < 1 for n in args.counterparts):
         raise DechoiError("--counterparts must be positive")
     args.config = Path(args.config) if args.config else None
@@ -1155,6 +1200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with tempfile.TemporaryDirectory(prefix="dechoi_bench_ros_") as tmp:
             log_dir = Path(tmp)
+            args.graph_config = stamped_replan_config(args.config, log_dir)
             if not args.skip_library:
                 log("library: loading the pipeline and timing the requests in this process")
                 report["library"] = library_reference(goals[1:])
