@@ -6,8 +6,8 @@ starts the same :data:`GRAPH` with the same parameter file (a test checks).
 
 - ``children`` (the default): one process per node, as ``ros2 launch`` would run them (a crash
   stays in its process). Measured (docs/results/ros_bench.md, 2 cores, 20 requests): goal ->
-  joint_trajectory median 1.85 s against 3.02 s in one process, re-plan 92 against 130 ms, at
-  2.0 GiB PSS against 0.9 GiB: in one process the two generators' workers, the executor threads
+  joint_trajectory median 2.04 s against 2.41 s in one process, re-plan 91 against 102 ms, at
+  2.1 GiB PSS against 0.9 GiB: in one process the two generators' workers, the executor threads
   and the joint_states stream contend for one interpreter lock.
 - ``process``: every node in one process on a MultiThreadedExecutor; the generators share one
   copy of the weights and the text encoder (a third of the memory).
