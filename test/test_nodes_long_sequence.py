@@ -143,3 +143,13 @@ def test_motion_chain_refuses_a_window_it_cannot_start():
     chain = MotionChain((1, 0), req)
     with pytest.raises(DechoiError, match="motion so far"):
         chain.window_request(100, np.zeros(3))
+
+
+def test_first_window_takes_the_nodes_guidance_and_foot_lock_and_one_ground():
+    from dechoi_ros.synthesis.priors import PLANTED_TOE_HEIGHT
+
+    piece = PlanPiece(0, line(40))
+    on = first_window_request(piece, "largebox", None, None, {})
+    assert on.guidance_config() is not None and on.foot_lock_config().floor == PLANTED_TOE_HEIGHT
+    off = first_window_request(piece, "largebox", None, None, {"guidance": False, "foot_lock": False})
+    assert off.guidance_config() is None and off.foot_lock_config() is None

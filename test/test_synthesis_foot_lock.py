@@ -188,3 +188,41 @@ def test_the_start_height_does_not_become_a_floor_of_its_own(window):
     toes_before, toes_after = joints_of(glide)[:, [10, 11]], joints_of(locked)[:, [10, 11]]
     assert abs(floor_height(toes_after) - floor_height(toes_before)) < 3e-3
     assert np.array_equal(locked[0], glide[0])
+
+
+@pytest.mark.parametrize("lift", [0.01, -0.03])
+def test_a_known_ground_plants_every_toe_there_whatever_the_window_floats_at(window, lift):
+    """Long sequences plant on one ground: a window generated floating (or sunk) still stands on it.
+
+    (The fixture's start frame stands with its toes 3.5 cm up and nearly straight legs: a body floating
+    much higher cannot reach the ground with its pelvis where it was generated, and IK stops at full reach.)"""
+    from dechoi_ros.synthesis.foot_lock import on_ground
+    from dechoi_ros.synthesis.priors import PLANTED_TOE_HEIGHT
+
+    glide = gliding(window, speed=0.004)
+    joints = joints_of(glide)
+    joints[1:, :, 2] += lift
+    glide[:, JOINT_POS] = joints.reshape(len(glide), -1)
+    own, _ = lock_feet(glide)
+    ground, plan = lock_feet(glide, on_ground(FootLockConfig()))
+    assert plan.floor == PLANTED_TOE_HEIGHT
+    assert abs(floor_height(joints_of(own)[:, [10, 11]]) - PLANTED_TOE_HEIGHT) > 0.005  # its own floor is off
+    assert abs(floor_height(joints_of(ground)[:, [10, 11]]) - PLANTED_TOE_HEIGHT) < 2e-3
+    assert np.array_equal(ground[0], glide[0])
+
+
+def test_on_ground_keeps_off_off_and_a_named_floor():
+    from dechoi_ros.synthesis.foot_lock import on_ground
+    from dechoi_ros.synthesis.priors import PLANTED_TOE_HEIGHT
+    from dechoi_ros.synthesis.request import SynthesisRequest
+
+    assert on_ground(None) is None
+    assert on_ground(FootLockConfig(floor=0.01)).floor == 0.01
+    assert on_ground(FootLockConfig(stride=0.2)) == FootLockConfig(stride=0.2, floor=PLANTED_TOE_HEIGHT)
+    base = dict(instruction="Lift the box.", object="largebox", goal=[1.5, 0.5])
+    assert SynthesisRequest(**base, foot_lock=False).on_ground().foot_lock_config() is None
+    req = SynthesisRequest(**base).on_ground()
+    assert req.foot_lock_config().floor == PLANTED_TOE_HEIGHT
+    assert SynthesisRequest.from_dict(req.to_dict()).foot_lock_config() == req.foot_lock_config()
+    with pytest.raises(DechoiError, match="floor"):
+        FootLockConfig.from_dict({"floor": "ground"})

@@ -33,3 +33,12 @@ def test_standing_pose_is_the_measured_training_start_pose():
 def test_goal_reach_is_the_measured_99th_percentile():
     stats = measure_synthetic_reach(200, seed=123)
     assert stats["p99"] <= MAX_GOAL_DISTANCE < stats["p99"] + 0.1
+
+
+@pytest.mark.slow
+def test_planted_toe_height_is_the_measured_median_floor():
+    from dechoi_ros.synthesis.priors import PLANTED_TOE_HEIGHT, measure_planted_toe_height
+
+    stats = measure_planted_toe_height(80, seed=456)
+    assert stats["windows"] > 200 and abs(stats["p50"] - PLANTED_TOE_HEIGHT) < 1e-3
+    assert stats["p10"] < PLANTED_TOE_HEIGHT < stats["p90"]

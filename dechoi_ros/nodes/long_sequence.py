@@ -62,16 +62,19 @@ def plan_timing(step_s: float, overlap: int = DEFAULT_OVERLAP) -> PlanTiming:
 
 
 def first_window_request(piece: PlanPiece, obj: str, instruction: str | None, grid, options: dict):
-    """The request of a sequence's first window (the same in both generator nodes)."""
+    """The request of a sequence's first window (the same in both generator nodes): the node's guidance and
+    foot_lock parameters apply, with the feet planted on the sequence's one ground."""
     from dechoi_ros.synthesis.along_plan import first_request
 
     def free(xy) -> bool:
         cell = grid.world_to_cell(np.asarray(xy)[:2])
         return bool(grid.in_bounds(cell)) and grid.is_free(cell)
 
-    return first_request(piece, obj=obj, instruction=instruction, free=None if grid is None else free,
-                         sampler=options.get("sampler") or None, steps=int(options.get("steps") or 0) or None,
-                         seed=int(options.get("seed", 0)))
+    request = first_request(piece, obj=obj, instruction=instruction, free=None if grid is None else free,
+                            sampler=options.get("sampler") or None, steps=int(options.get("steps") or 0) or None,
+                            seed=int(options.get("seed", 0)))
+    return replace(request, guidance=bool(options.get("guidance", True)),
+                   foot_lock=bool(options.get("foot_lock", True))).on_ground()
 
 
 class PlanFollower:

@@ -94,10 +94,11 @@ def _guidance(mode: str):
 
 
 def _foot_lock(mode: str):
-    """The FootLockConfig for DecHOI windows: ``on``, ``off`` or ``default`` (DEFAULT_ENABLED)."""
-    from dechoi_ros.synthesis.foot_lock import DEFAULT_ENABLED, FootLockConfig
+    """The FootLockConfig for DecHOI windows: ``on``, ``off`` or ``default`` (DEFAULT_ENABLED); on the
+    sequence's one ground (:func:`~dechoi_ros.synthesis.foot_lock.on_ground`)."""
+    from dechoi_ros.synthesis.foot_lock import DEFAULT_ENABLED, FootLockConfig, on_ground
 
-    return FootLockConfig() if _switch(mode, "foot_lock", DEFAULT_ENABLED) else None
+    return on_ground(FootLockConfig()) if _switch(mode, "foot_lock", DEFAULT_ENABLED) else None
 
 
 def _free_fn(grid):

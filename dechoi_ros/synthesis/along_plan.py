@@ -102,14 +102,16 @@ def start_pose(plan: PlanPiece, free: Callable[[np.ndarray], bool] | None = None
 def first_request(plan: PlanPiece, obj: str = "smallbox", instruction: str | None = None,
                   free: Callable[[np.ndarray], bool] | None = None, sampler: str = "dpm", steps: int = 10,
                   seed: int = 0, standoff: float = 1.0) -> SynthesisRequest:
-    """The request of a sequence's first window: object on the floor at the plan start, human beside it."""
+    """The request of a sequence's first window: object on the floor at the plan start, human beside it; its
+    feet are planted on the sequence's one ground (:meth:`SynthesisRequest.on_ground`), and the windows
+    continued from it carry that on."""
     from dechoi_ros.data.synthetic.families import DISPLAY_NAMES
 
     xy, facing = start_pose(plan, free, standoff)
     text = (instruction or DEFAULT_INSTRUCTION).format(o=DISPLAY_NAMES.get(obj, obj))
     return SynthesisRequest(instruction=text, object=obj, goal=plan.points[0], human=HumanState(root_position=xy,
                             facing_deg=facing), object_pose=ObjectPose(position=[*plan.points[0], 0.0]),
-                            sampler=sampler, steps=steps, seed=seed, max_goal_distance=float("inf"))
+                            sampler=sampler, steps=steps, seed=seed, max_goal_distance=float("inf")).on_ground()
 
 
 def _slice(item: Interaction, n: int) -> Interaction:

@@ -68,6 +68,7 @@ def synthesize_sequence(request, goals: Sequence[Sequence[float]], overlap: int 
 
     ``request`` gives the first window (its own goal is replaced by ``goals[0]``); every next window
     starts ``overlap`` frames before the end of the previous one, with the same seed offset by its index.
+    Every window plants its feet on one ground (:meth:`SynthesisRequest.on_ground`).
     """
     from dechoi_ros.synthesis.api import load_pipeline, synthesize
     from dechoi_ros.synthesis.request import continue_request
@@ -78,7 +79,7 @@ def synthesize_sequence(request, goals: Sequence[Sequence[float]], overlap: int 
     texts = list(instructions) if instructions is not None else [request.instruction] * len(goals)
     if len(texts) != len(goals):
         raise DechoiError(f"synthesize_sequence: {len(texts)} instructions for {len(goals)} goals")
-    first = replace(request, goal=goals[0], instruction=texts[0], num_samples=1)
+    first = replace(request, goal=goals[0], instruction=texts[0], num_samples=1).on_ground()  # one floor for all
     windows = [synthesize(first, pipeline=pipeline, body_model=body_model, progress=progress)]
     for i, goal in enumerate(goals[1:], start=1):
         nxt = continue_request(windows[-1], goal, frame=-(overlap + 1), instruction=texts[i],

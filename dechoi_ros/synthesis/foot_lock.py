@@ -18,6 +18,12 @@ legs so the ankles land there. This module does that on (T, 216) features in met
    rewrites the leg joints' rotations and positions. Pelvis, spine, arms and the object are untouched; the
    first frame (a condition) is returned exactly.
 
+A long sequence is many windows on one floor, but each window's generated feet imply a floor of their own
+(0 to 7 cm apart between the windows of one sequence, measured on Table 4's episodes), and planting each on
+its own keeps those steps. :func:`on_ground` gives the config that plants every window on one known ground,
+the training data's planted toe height (:data:`~dechoi_ros.synthesis.priors.PLANTED_TOE_HEIGHT`); the
+long-sequence paths (``along_plan``, ``chain``, the ROS long sequences, ``plan long-bench``) use it.
+
 Bone lengths come from the first frame (a real pose: its joint positions and rotations agree), so the
 rewritten rotations drive the body model to the planned ankles, and the stored joint positions agree with
 them.
@@ -50,6 +56,9 @@ class FootLockConfig:
     max_stride: float = 0.30       # drift that starts a step even while the other foot swings
     swing_frames: int = 8          # length of a step (0.27 s at 30 fps)
     lift: float = 0.06             # ankle lift at mid-swing
+    #: toe height of a plant (m): None = the floor this window's generated toes imply; a number = a known
+    #: ground, one for every window of a long sequence (see :data:`~dechoi_ros.synthesis.priors.PLANTED_TOE_HEIGHT`)
+    floor: float | None = None
 
     def validate(self) -> "FootLockConfig":
         for name in ("contact_height", "stride", "max_stride", "lift"):
@@ -57,6 +66,10 @@ class FootLockConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) \
                     or not 0.0 <= value <= 1.0:
                 raise DechoiError(f"foot_lock {name} must be a number of metres in 0..1, got {value!r}")
+        if self.floor is not None and (isinstance(self.floor, bool) or not isinstance(self.floor, (int, float))
+                                       or not np.isfinite(self.floor) or not -0.5 <= self.floor <= 0.5):
+            raise DechoiError(f"foot_lock floor must be null or a toe height in metres in -0.5..0.5, "
+                              f"got {self.floor!r}")
         if self.stride <= 0 or self.max_stride < self.stride:
             raise DechoiError(f"foot_lock needs 0 < stride <= max_stride, got {self.stride} / {self.max_stride}")
         if isinstance(self.swing_frames, bool) or not isinstance(self.swing_frames, int) \
@@ -77,6 +90,18 @@ class FootLockConfig:
         if unknown:
             raise DechoiError(f"unknown foot_lock setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         return cls(**data).validate()
+
+
+def on_ground(config: FootLockConfig | None) -> FootLockConfig | None:
+    """``config`` planting on the known ground (:data:`~dechoi_ros.synthesis.priors.PLANTED_TOE_HEIGHT`) unless it
+    names a floor of its own; None (off) stays None."""
+    from dataclasses import replace
+
+    from dechoi_ros.synthesis.priors import PLANTED_TOE_HEIGHT
+
+    if config is None or config.floor is not None:
+        return config
+    return replace(config, floor=PLANTED_TOE_HEIGHT)
 
 
 @dataclass
@@ -250,7 +275,8 @@ def lock_feet(features_metric: np.ndarray, config: FootLockConfig = FootLockConf
         for j in leg[1:]:
             p = PARENTS[j]
             pos[:, j] = pos[:, p] + np.einsum("tij,j->ti", rots[:, p], off[j])
-    plan = plan_feet(pos[:, [7, 8]], pos[:, [10, 11]], floor=floor, config=config)
+    plan = plan_feet(pos[:, [7, 8]], pos[:, [10, 11]], floor=config.floor if floor is None else floor,
+                     config=config)
 
     out_rot, out_pos = rots.copy(), joints.copy()
     frames = np.arange(1, T)  # frame 0 is a condition: exact

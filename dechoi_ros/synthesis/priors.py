@@ -11,12 +11,17 @@
   (39 sequences passed the generator's checks; per-joint spread at most
   0.048 rad): the relaxed stance every training sequence starts from (arms
   hanging, knees slightly bent).
+* :data:`PLANTED_TOE_HEIGHT` (the ground of a long sequence's foot planting): the median per-window floor
+  estimate (:func:`~dechoi_ros.metrics.foot.floor_height`, the toe-joint height of a standing foot) of
+  ``measure_planted_toe_height(80, seed=456)`` (311 stride windows): p10 2.36 cm, p50 2.53 cm, p90 3.64 cm;
+  the mannequin's rest pose has its toe joints 2.47 cm above the sole.
 """
 from __future__ import annotations
 
 import numpy as np
 
 MAX_GOAL_DISTANCE = 2.3
+PLANTED_TOE_HEIGHT = 0.025
 
 #: Axis-angle (21, 3) of joints 1-21 (SMPL-X order) of the mean training start pose.
 STANDING_POSE = np.array([
@@ -64,3 +69,18 @@ def measure_standing_pose(num_sequences: int = 40, seed: int = 321) -> tuple[np.
     poses = np.array([np.asarray(r["pose_body"][0]).reshape(21, 3) for _, r, _ in _generated(num_sequences, seed)])
     mean = np.stack([Rotation.from_rotvec(poses[:, j]).mean().as_rotvec() for j in range(21)])
     return mean, float(poses.std(axis=0).max())
+
+
+def measure_planted_toe_height(num_sequences: int = 40, seed: int = 456) -> dict[str, float]:
+    """Percentiles (metres) of the per-window floor estimate :func:`~dechoi_ros.metrics.foot.floor_height` (the
+    toe-joint height of a standing foot) over the stride windows of generated training sequences."""
+    from dechoi_ros.data.features import record_motion
+    from dechoi_ros.data.windows import take_window, window_starts
+    from dechoi_ros.metrics.foot import floor_height
+
+    floors = []
+    for _, record, mesh in _generated(num_sequences, seed):
+        toes = record_motion(record, mesh.vertices)["joints"][:, [10, 11]]
+        floors.extend(floor_height(take_window(toes, s)) for s in window_starts(len(toes), "stride"))
+    f = np.asarray(floors)
+    return {"windows": float(len(f)), **{f"p{p}": float(np.percentile(f, p)) for p in (10, 50, 90)}}

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -305,6 +305,14 @@ class SynthesisRequest:
         from dechoi_ros.synthesis.foot_lock import DEFAULT_ENABLED, FootLockConfig
 
         return _switch_config(self.foot_lock, FootLockConfig, DEFAULT_ENABLED, FootLockConfig())
+
+    def on_ground(self) -> "SynthesisRequest":
+        """This request with its foot planting on the long sequence's one ground
+        (:func:`~dechoi_ros.synthesis.foot_lock.on_ground`): for the windows of a long sequence. Off stays off."""
+        from dechoi_ros.synthesis.foot_lock import on_ground
+
+        config = on_ground(self.foot_lock_config())
+        return replace(self, foot_lock=False if config is None else config.to_dict())
 
     def _check_object(self) -> None:
         from dechoi_ros.objects.catalog import OBJECT_NAMES
