@@ -101,6 +101,13 @@ def _foot_lock(mode: str):
     return on_ground(FootLockConfig()) if _switch(mode, "foot_lock", DEFAULT_ENABLED) else None
 
 
+def _foot_text(config) -> str:
+    if config is None:
+        return "off"
+    return (f"on, every window on one ground (toes at {100 * config.floor:.1f} cm, `foot_lock.on_ground`: the"
+            " DecHOI rows' H_feet is that ground by construction)")
+
+
 def _free_fn(grid):
     def free(xy: np.ndarray) -> bool:
         cell = grid.world_to_cell(xy)
@@ -342,7 +349,7 @@ def _write_markdown(path: Path, cfg: LongBenchConfig, summary: list[dict], notes
         f" sub-goal = the plan position at the window's end, at carrying height (0.9 m), the last one on the floor;"
         f" {cfg.overlap}-frame overlap blended; {cfg.sampler}-{cfg.steps} sampling, windows batched across scenarios"
         f" ({cfg.batch_size} a call); DecHOI AG guidance {'on' if _guidance(cfg.guidance) else 'off'},"
-        f" foot planting {'on' if _foot_lock(cfg.foot_lock) else 'off'} (the CHOIS-style row has neither)."
+        f" foot planting {_foot_text(_foot_lock(cfg.foot_lock))} (the CHOIS-style row has neither)."
         " Re-plans freeze the executed frames and regenerate only the future.",
         "",
         "Columns (centimetres unless stated): T_s / T_e = object centroid at the first frame vs its start and at the"
