@@ -321,16 +321,29 @@ def test_play_loop_until_stopped(graph, played_bag):
     player = BagPlayerNode(reader, context=context, log=lambda line: None, topics=["/bagplay/chatter"],
                            loop=True, rate=10.0, clock_hz=0.0)
     stop = threading.Event()
+    stopped_at: list[float] = []
+
+    def stop_after_two_loops() -> None:
+        # one loop takes 0.09 s at rate 10, but a busy CI machine may need far longer: wait for the loops, not
+        # for a fixed time (20 s at most)
+        deadline = time.monotonic() + 20.0
+        while player.loops < 2 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        stopped_at.append(time.monotonic())
+        stop.set()
+
     try:
         assert player.wait_for_subscribers(10.0) == []
-        timer = threading.Timer(0.25, stop.set)  # one loop takes 0.09 s at rate 10
-        timer.start()
+        stopper = threading.Thread(target=stop_after_two_loops, daemon=True)
+        stopper.start()
         n = player.play(stop)
-        timer.join()
+        returned_at = time.monotonic()
+        stopper.join()
     finally:
         player.destroy_node()
         reader.close()
     assert player.loops >= 2 and n >= 2 * N
+    assert returned_at - stopped_at[0] < 2.0  # the stop event ends the loop promptly
     got = [m.data for _, m in probe.wait_count("original", n)]
     assert got[:2 * N] == [f"msg {i}" for i in range(N)] * 2
 
