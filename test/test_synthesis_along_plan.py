@@ -183,14 +183,13 @@ def test_lazy_driver_applies_replans_in_order(windows):
 
 def test_every_window_of_a_sequence_plants_on_one_ground(windows):
     """The first request and every continued one carry the one ground (feet of all windows on one floor)."""
+    from dechoi_ros.synthesis.api import synthesize
     from dechoi_ros.synthesis.priors import PLANTED_TOE_HEIGHT
 
     plan = straight(60)
     job = SequenceAlongPlan(first_request(plan, steps=STEPS), plan, timing_for(0.05))
     assert job.request.foot_lock_config().floor == PLANTED_TOE_HEIGHT
     req, info = job.next_request()
-    from dechoi_ros.synthesis.api import synthesize
-
     job.accept(synthesize(req, pipeline=windows.pipeline), info)
     nxt, _ = job.next_request()
     assert nxt.foot_lock_config().floor == PLANTED_TOE_HEIGHT

@@ -70,11 +70,10 @@ def first_window_request(piece: PlanPiece, obj: str, instruction: str | None, gr
         cell = grid.world_to_cell(np.asarray(xy)[:2])
         return bool(grid.in_bounds(cell)) and grid.is_free(cell)
 
-    request = first_request(piece, obj=obj, instruction=instruction, free=None if grid is None else free,
-                            sampler=options.get("sampler") or None, steps=int(options.get("steps") or 0) or None,
-                            seed=int(options.get("seed", 0)))
-    return replace(request, guidance=bool(options.get("guidance", True)),
-                   foot_lock=bool(options.get("foot_lock", True))).on_ground()
+    return first_request(piece, obj=obj, instruction=instruction, free=None if grid is None else free,
+                         sampler=options.get("sampler") or None, steps=int(options.get("steps") or 0) or None,
+                         seed=int(options.get("seed", 0)), guidance=bool(options.get("guidance", True)),
+                         foot_lock=bool(options.get("foot_lock", True)))
 
 
 class PlanFollower:

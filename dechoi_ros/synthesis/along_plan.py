@@ -101,8 +101,10 @@ def start_pose(plan: PlanPiece, free: Callable[[np.ndarray], bool] | None = None
 
 def first_request(plan: PlanPiece, obj: str = "smallbox", instruction: str | None = None,
                   free: Callable[[np.ndarray], bool] | None = None, sampler: str = "dpm", steps: int = 10,
-                  seed: int = 0, standoff: float = 1.0) -> SynthesisRequest:
-    """The request of a sequence's first window: object on the floor at the plan start, human beside it; its
+                  seed: int = 0, standoff: float = 1.0, guidance: bool | dict | None = None,
+                  foot_lock: bool | dict | None = None) -> SynthesisRequest:
+    """The request of a sequence's first window: object on the floor at the plan start, human beside it
+    (``guidance`` / ``foot_lock``: the request fields, None = the measured defaults); its
     feet are planted on the sequence's one ground (:meth:`SynthesisRequest.on_ground`), and the windows
     continued from it carry that on."""
     from dechoi_ros.data.synthetic.families import DISPLAY_NAMES
@@ -111,7 +113,8 @@ def first_request(plan: PlanPiece, obj: str = "smallbox", instruction: str | Non
     text = (instruction or DEFAULT_INSTRUCTION).format(o=DISPLAY_NAMES.get(obj, obj))
     return SynthesisRequest(instruction=text, object=obj, goal=plan.points[0], human=HumanState(root_position=xy,
                             facing_deg=facing), object_pose=ObjectPose(position=[*plan.points[0], 0.0]),
-                            sampler=sampler, steps=steps, seed=seed, max_goal_distance=float("inf")).on_ground()
+                            sampler=sampler, steps=steps, seed=seed, max_goal_distance=float("inf"),
+                            guidance=guidance, foot_lock=foot_lock).on_ground()
 
 
 def _slice(item: Interaction, n: int) -> Interaction:

@@ -30,7 +30,7 @@ them.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -95,8 +95,6 @@ class FootLockConfig:
 def on_ground(config: FootLockConfig | None) -> FootLockConfig | None:
     """``config`` planting on the known ground (:data:`~dechoi_ros.synthesis.priors.PLANTED_TOE_HEIGHT`) unless it
     names a floor of its own; None (off) stays None."""
-    from dataclasses import replace
-
     from dechoi_ros.synthesis.priors import PLANTED_TOE_HEIGHT
 
     if config is None or config.floor is not None:

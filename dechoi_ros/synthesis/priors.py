@@ -74,13 +74,14 @@ def measure_standing_pose(num_sequences: int = 40, seed: int = 321) -> tuple[np.
 def measure_planted_toe_height(num_sequences: int = 40, seed: int = 456) -> dict[str, float]:
     """Percentiles (metres) of the per-window floor estimate :func:`~dechoi_ros.metrics.foot.floor_height` (the
     toe-joint height of a standing foot) over the stride windows of generated training sequences."""
+    from dechoi_ros.body.skeleton import LEFT_TOE, RIGHT_TOE
     from dechoi_ros.data.features import record_motion
     from dechoi_ros.data.windows import take_window, window_starts
     from dechoi_ros.metrics.foot import floor_height
 
     floors = []
     for _, record, mesh in _generated(num_sequences, seed):
-        toes = record_motion(record, mesh.vertices)["joints"][:, [10, 11]]
+        toes = record_motion(record, mesh.vertices)["joints"][:, [LEFT_TOE, RIGHT_TOE]]
         floors.extend(floor_height(take_window(toes, s)) for s in window_starts(len(toes), "stride"))
     f = np.asarray(floors)
     return {"windows": float(len(f)), **{f"p{p}": float(np.percentile(f, p)) for p in (10, 50, 90)}}
