@@ -14,7 +14,7 @@ ff_mult: 2
 dropout: 0.1
 text_mode: cross
 text_encoder: minilm
-lr: 1.0e-4                # fine-tuning (the ablations' FINETUNE_LR); the paper's lr
+lr: 1.0e-4                # fine-tuning (dechoi eval ablation table5 / table7 start from this config); the paper's lr
 warmup_steps: 100         # the AG's lr warm-up, counted from its first update (after D's warm-up)
 batch_size: 32
 grad_clip: 1.0

@@ -1,6 +1,8 @@
 """``dechoi eval ablation``: rows that share a recipe train once, finished runs are reused, unfinished ones
-continue, --rows selects, the tables are written with their rows and columns, bad input is one line (exit 2).
-Tiny networks, tiny data and 2-4 step budgets."""
+continue (max_steps only bounds a run: below the recipe's it resumes, above it is refused), --rows selects, the
+tables are written with their rows and columns (table5 / table7 with the adversarial rows' own-D accuracy), bad
+input is one line (exit 2). Tiny networks, tiny data and 2-4 step budgets (1 D-only warm-up step)."""
+import dataclasses
 import json
 import math
 
@@ -8,11 +10,14 @@ import pytest
 import torch
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.experiments.ablation import (ABLATION_COLUMNS, AblationOptions, run_ablation, select_rows,
-                                            training_summary, unique_recipes)
+from dechoi_ros.experiments.ablation import (ABLATION_COLUMNS, FIXED_LAMBDAS, AblationOptions, recipe_config,
+                                            run_ablation, select_rows, table_rows, training_summary,
+                                            unique_recipes)
 from dechoi_ros.training.trainer import Trainer
-from gen_fixtures import random_text_bank, window_tensors
+from gen_fixtures import metric_windows, random_text_bank, window_tensors
 
+#: D updates of table5's full row in the tests: 1 D-only warm-up step + 2 AG steps, one D step each.
+ADV_UPDATES = 3
 TINY = dict(width=16, layers=1, heads=2, dropout=0.0, val_batches=1, val_every=0, log_every=1,
             ckpt_every_minutes=0)
 
@@ -41,13 +46,17 @@ def inputs(tmp_path_factory):
         atomic_save(weights_payload(kind, gen.config_dict(), gen.state_dict(),
                                     {"train_config": {"text_encoder": "minilm"}, "step": 0}), shipped[kind])
     windows = TestWindows.load_fixture(Path(__file__).parent / "data" / "eval_test_windows.npz")
+    # the own-D held-out set needs skeleton offsets (the fixture has none)
+    disc_windows = dataclasses.replace(windows, rest_offsets=metric_windows(len(windows))[1].numpy())
     evaluator = MotionTextEvaluator(EvaluatorConfig(embed_dim=8, hidden=16)).eval()
-    return dict(data=data, bank=random_text_bank(dim=384), shipped=shipped, windows=windows, evaluator=evaluator)
+    return dict(data=data, bank=random_text_bank(dim=384), shipped=shipped, windows=windows, evaluator=evaluator,
+                disc_windows=disc_windows)
 
 
 def _opts(tmp_path, inputs, table, **kw):
     base = dict(table=table, runs_dir=str(tmp_path / "runs"), out_dir=str(tmp_path / "results"), steps=2,
                 batch_size=4, windows=4, workers=1, init_ag=inputs["shipped"]["ag"], tg=inputs["shipped"]["tg"],
+                d_warmup=1,
                 train_overrides=dict(TINY), progress=False, command="dechoi eval ablation " + table)
     base.update(kw)
     return AblationOptions(**base)
@@ -55,7 +64,7 @@ def _opts(tmp_path, inputs, table, **kw):
 
 def _run(opts, inputs):
     return run_ablation(opts, data=inputs["data"], bank=inputs["bank"], windows=inputs["windows"],
-                        evaluator=inputs["evaluator"])
+                        evaluator=inputs["evaluator"], disc_windows=inputs["disc_windows"])
 
 
 @pytest.fixture
@@ -97,16 +106,88 @@ def test_rows_that_share_a_recipe_train_once_and_finished_runs_are_reused(tmp_pa
     t7 = _run(_opts(tmp_path, inputs, "table7", rows=["adaptive"], evaluate=False), inputs)
     assert trains == ["full"] and t7.reused == ["full"]
     # a run of other options in the folder is refused in one line, before anything trains
-    with pytest.raises(DechoiError, match="holds a run of other options.*max_steps 2 .wanted 3") as err:
-        _run(_opts(tmp_path, inputs, "table7", rows=["adaptive"], steps=3, evaluate=False), inputs)
-    assert "\n" not in str(err.value)
+    with pytest.raises(DechoiError, match="holds a run of other options.*lr 0.0001 .wanted 0.0005") as err:
+        _run(_opts(tmp_path, inputs, "table7", rows=["adaptive"], lr=5e-4, evaluate=False), inputs)
+    assert "\n" not in str(err.value) and trains == ["full"]
     # the adversarial rule's final state, as the notes report it
     summary = training_summary(unique_recipes(select_rows(_opts(tmp_path, inputs, "table5"))[1])[-1],
                                _opts(tmp_path, inputs, "table5"))
     adv = summary["adversarial"]
-    assert 0.01 <= adv["lam"] <= 0.05 and adv["updates"] == 2 and math.isfinite(adv["ema_margin"])
-    assert math.isfinite(adv["d_real"]) and math.isfinite(adv["d_fake"]) and adv["log_step"] == 2
+    assert 0.01 <= adv["lam"] <= 0.05 and adv["updates"] == ADV_UPDATES and math.isfinite(adv["ema_margin"])
+    assert math.isfinite(adv["d_real"]) and math.isfinite(adv["d_fake"]) and adv["log_step"] == 3
+    assert 0.0 <= adv["train_d_acc"] <= 1.0
     assert summary["init"]["from"].endswith("ag.pt") and summary["init"]["loaded"] > 0
+
+
+def test_table5_and_table7_recipes_start_from_their_configs():
+    """Non-adversarial rows: config/train_ag_finetune.yaml for --steps; adversarial rows: config/train_ag_adv.yaml
+    for its D-only warm-up plus the same --steps of AG updates; table7: fixed 0.001 / 0.005 and the adaptive row."""
+    t5 = AblationOptions(table="table5", data_dir="d")
+    recs = {r.name: r for r in unique_recipes(table_rows(t5))}
+    assert list(recs) == ["token", "token_adv", "cross", "full"]
+    for name, rec in recs.items():
+        cfg = recipe_config(rec, t5)
+        assert cfg.lr == 1e-4 and cfg.warmup_steps == 100 and cfg.batch_size == 32
+        assert rec.init_weights.endswith("ag.pt")
+        if rec.adversarial:
+            assert rec.config == "train_ag_adv" and cfg.max_steps == 1200 and cfg.adv_warmup_steps == 300
+            assert cfg.adv_disc_lr == 2e-4 and cfg.adv_motion and cfg.adv_lambda == 0.0
+        else:
+            assert rec.config == "train_ag_finetune" and cfg.max_steps == 900 and not cfg.adversarial
+        assert cfg.text_mode == ("token" if name.startswith("token") else "cross")
+    assert "1200 steps (300 D-only + 900 AG updates)" in recs["full"].describe()
+    t7 = unique_recipes(table_rows(AblationOptions(table="table7", steps=50)))
+    assert FIXED_LAMBDAS == (0.001, 0.005)
+    assert [(r.name, r.adv_lambda, r.steps) for r in t7] == [("lambda_0.001", 0.001, 350), ("lambda_0.005", 0.005, 350),
+                                                             ("full", 0.0, 350)]
+    # decoupled keeps the 10 % warm-up of its from-scratch runs
+    scratch = unique_recipes(table_rows(AblationOptions(table="decoupled", steps=1200)))
+    assert [recipe_config(r, AblationOptions()).warmup_steps for r in scratch] == [120, 60, 60]
+
+
+def test_max_steps_only_bounds_a_run(tmp_path, inputs, trains):
+    """A run below the recipe's steps resumes to them, one at them is finished, one past them is refused."""
+    _run(_opts(tmp_path, inputs, "table5", rows=["cross"], evaluate=False), inputs)
+    ema = tmp_path / "runs" / "cross" / "ema.pt"
+    assert torch.load(ema, weights_only=True)["meta"]["train_config"]["max_steps"] == 2
+    more = _run(_opts(tmp_path, inputs, "table5", rows=["cross"], steps=3, evaluate=False), inputs)
+    assert more.trained == ["cross"] and trains == ["cross", "cross"]
+    assert torch.load(ema, weights_only=True)["meta"]["step"] == 3
+    same = _run(_opts(tmp_path, inputs, "table5", rows=["cross"], steps=3, evaluate=False), inputs)
+    assert same.reused == ["cross"] and trains == ["cross", "cross"]
+    with pytest.raises(DechoiError, match="holds a run at step 3, past this recipe's 2 steps") as err:
+        _run(_opts(tmp_path, inputs, "table5", rows=["cross"], steps=2, evaluate=False), inputs)
+    assert "\n" not in str(err.value) and trains == ["cross", "cross"]
+
+
+def test_adversarial_rows_show_their_own_d_accuracy(tmp_path, inputs, trains):
+    res = _run(_opts(tmp_path, inputs, "table5", windows=2, rows=["cross", "full"]), inputs)
+    assert res.scored == ["cross", "full"] and res.disc_scored == ["full"] and not res.disc_cached
+    md = (tmp_path / "results" / "table5.md").read_text()
+    lines = md.splitlines()
+    header = next(line for line in lines if line.startswith("| Method |"))
+    assert header.endswith("| D acc | D AUC |")
+    by_label = {line.split(" | ")[0][2:]: line for line in lines if line.startswith("| ")}
+    assert by_label["GT (reference)"].endswith("| - | - |")
+    assert by_label["Cross-attention, no adversarial"].endswith("| - | - |")
+    assert by_label["Token text, no adversarial"].endswith("| - | - |")  # not trained
+    full = by_label["DecHOI: cross-attention + adversarial (adaptive lambda_G)"].strip("|").split("|")
+    acc, auc = float(full[-2]), float(full[-1])
+    assert 0.0 <= acc <= 1.0 and 0.0 <= auc <= 1.0
+    assert "D acc / D AUC: each adversarial row's own discriminator" in md and "Per row: full " in md
+    assert "Not scored yet: token_adv." in md and "900 AG updates" not in md  # the tests' budget is 2
+    assert "1 D-only steps first" in md and "train_d_acc" in md
+    import csv as csv_module
+
+    csv = list(csv_module.reader((tmp_path / "results" / "table5.csv").read_text().splitlines()))
+    assert csv[0][-2:] == ["D_acc", "D_AUC"] and all(len(r) == len(csv[0]) for r in csv)
+    assert [r[-2] != "" for r in csv[1:]] == [False, False, False, False, True] and float(csv[-1][-2]) == acc
+    run = json.loads((tmp_path / "results" / "table5_run.json").read_text())["rows"]
+    assert run["full"]["own_disc"]["acc"] == acc and run["full"]["own_disc"]["windows"] == 4
+    assert run["cross"]["own_disc"] is None
+    # kept: a re-run scores nothing again
+    again = _run(_opts(tmp_path, inputs, "table5", windows=2, rows=["cross", "full"], train=False), inputs)
+    assert again.disc_cached == ["full"] and not again.disc_scored and not again.scored
 
 
 def test_an_unfinished_run_continues_and_rows_selects(tmp_path, inputs, trains):
@@ -171,8 +252,8 @@ def test_tables_are_written_with_their_rows_and_columns(tmp_path, inputs, trains
 
 
 def test_eval_only_before_any_training_writes_no_table(tmp_path, inputs):
-    res = _run(_opts(tmp_path, inputs, "table7", train=False, rows=["lambda_0.01"]), inputs)
-    assert list(res.skipped) == ["lambda_0.01"] and res.skipped["lambda_0.01"].endswith("is not trained")
+    res = _run(_opts(tmp_path, inputs, "table7", train=False, rows=["lambda_0.001"]), inputs)
+    assert list(res.skipped) == ["lambda_0.001"] and res.skipped["lambda_0.001"].endswith("is not trained")
     assert not res.paths and not (tmp_path / "results").exists()  # a committed table is not emptied
 
 

@@ -85,11 +85,15 @@ def register(subparsers) -> None:
     only.add_argument("--eval-only", action="store_true", help="score rows whose runs have finished, train nothing")
     abl.add_argument("--rows", help="comma-separated row names (default: all; two processes can split the rows)")
     abl.add_argument("--steps", type=int_range(1, 10**7),
-                     help="training steps: table5/table7 the AG fine-tuning (default 150), decoupled N (default 600)")
+                     help="training steps: table5/table7 the AG updates of every row (default 900; the adversarial "
+                          "rows add their D-only warm-up), decoupled N (default 600)")
+    abl.add_argument("--d-warmup", type=int_range(0, 10**7), dest="d_warmup",
+                     help="table5/table7: D-only steps before the adversarial rows' AG updates (default: "
+                          "config/train_ag_adv.yaml's adv_warmup_steps, 300)")
     abl.add_argument("--batch-size", type=int_range(1, MAX_BATCH_SIZE), dest="batch_size",
                      help="training batch (default 32)")
     abl.add_argument("--lr", type=float_range(0.0, 1.0, lo_open=True),
-                     help="Adam lr (default: 1e-4 fine-tuning; decoupled: the configs' 3e-4)")
+                     help="Adam lr (default: the configs': table5/table7 1e-4, decoupled 3e-4)")
     abl.add_argument("--windows", type=int_range(1, 100000), default=64, help="first N test windows (default 64)")
     abl.add_argument("--workers", type=workers_type, default=2, help="metric worker processes (default 2)")
     abl.add_argument("--threads", type=int_range(1, 256), default=1, help="torch threads of the trainings (default 1)")
@@ -218,7 +222,8 @@ def _ablation(args: argparse.Namespace) -> int:
     rows = None if args.rows is None else [r.strip() for r in args.rows.split(",") if r.strip()]
     opts = AblationOptions(table=args.table, data_dir=args.data, runs_dir=args.runs, out_dir=args.out_dir, rows=rows,
                            train=not args.eval_only, evaluate=not args.train_only, steps=args.steps,
-                           batch_size=args.batch_size, lr=args.lr, windows=args.windows, workers=args.workers,
+                           batch_size=args.batch_size, lr=args.lr, d_warmup=args.d_warmup, windows=args.windows,
+                           workers=args.workers,
                            threads=args.threads, evaluator=args.evaluator or "", command=_command(),
                            progress=not args.no_progress)
     result = run_ablation(opts)
@@ -226,7 +231,8 @@ def _ablation(args: argparse.Namespace) -> int:
         print(f"wrote {kind}: {path}")
     print(json.dumps({"table": args.table, "trained": result.trained, "reused": result.reused, "busy": result.busy,
                       "stopped": result.stopped, "scored": result.scored, "cached": result.cached,
-                      "skipped": result.skipped}))
+                      "skipped": result.skipped, "disc_scored": result.disc_scored,
+                      "disc_cached": result.disc_cached}))
     return 1 if result.stopped else 0
 
 

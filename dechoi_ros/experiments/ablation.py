@@ -3,12 +3,22 @@
 A table is a list of rows; a row is a training recipe for each network it trains (the others are the shipped
 weights) plus how it is scored:
 
-* ``table5`` (paper Table 5): the AG fine-tuned from the shipped AG for the same budget (:data:`FINETUNE_STEPS`
-  steps x batch :data:`FINETUNE_BATCH`, lr :data:`FINETUNE_LR`), with the shipped TG for the paths: token text
+* ``table5`` (paper Table 5): the AG fine-tuned from the shipped AG with the shipped TG for the paths: token text
   (``text_mode: token``), token + adversarial, cross-attention, and the full DecHOI (cross + adversarial), the
   adversarial weight by the adaptive rule.
 * ``table7``: cross + adversarial with a fixed lambda_G of :data:`FIXED_LAMBDAS` and the adaptive rule (that row is
   table5's full row: one run).
+
+  The budget of both (the default, a budget where the discriminator learns): every row gets the same
+  :data:`FINETUNE_STEPS` AG updates x batch :data:`FINETUNE_BATCH`. A non-adversarial row trains with
+  config/train_ag_finetune.yaml (:data:`FINETUNE_CONFIG`: lr 1e-4, 100 warm-up steps) for those steps; an
+  adversarial row with config/train_ag_adv.yaml (:data:`ADVERSARIAL_CONFIG`: D lr 2e-4, motion inputs, the same lr
+  and warm-up) for its D-only warm-up (``adv_warmup_steps``, 300: the AG frozen, D trained alone on its x0
+  estimates) plus those steps, 1,200 in all. ``--steps`` counts AG updates; the adversarial rows add the D
+  warm-up. (The earlier default, 150 steps at the trainer's D lr 2e-5, left D at chance.) Each adversarial row is
+  also scored with its run's own ``disc.pt`` on :data:`DISC_WINDOWS` held-out test windows, real vs that row's
+  AG's sampled windows, as ``dechoi eval disc-probe --trained-disc`` does (:func:`disc_accuracy`): the tables'
+  "D acc" / "D AUC" columns.
 * ``decoupled``: from scratch on equal budgets, the CHOIS-style single network for N steps against the TG for N/2
   and the AG for N/2 (:data:`SCRATCH_STEPS`, batch :data:`SCRATCH_BATCH`), each scored without and with guidance.
 
@@ -42,24 +52,32 @@ from dechoi_ros.settings import REPO_DIR, repo_relative, repo_relative_text
 
 #: The tables ``dechoi eval ablation`` builds.
 TABLES = ("table5", "table7", "decoupled")
-#: Fine-tuning budget of table5 / table7 (from the shipped AG): steps, batch, Adam lr.
-FINETUNE_STEPS, FINETUNE_BATCH, FINETUNE_LR = 150, 32, 1e-4
+#: Budget of table5 / table7 (from the shipped AG): AG updates and batch of every row.
+FINETUNE_STEPS, FINETUNE_BATCH = 900, 32
+#: The training configs (config/<stem>.yaml) table5 / table7 start from: non-adversarial and adversarial rows (the
+#: latter add the config's D-only warm-up, adv_warmup_steps, to FINETUNE_STEPS).
+FINETUNE_CONFIG, ADVERSARIAL_CONFIG = "train_ag_finetune", "train_ag_adv"
 #: From-scratch budget of ``decoupled``: the single network gets N steps, the TG N/2 and the AG N - N/2; lr None =
 #: the kind's training config (config/train_<kind>.yaml, 3e-4).
 SCRATCH_STEPS, SCRATCH_BATCH, SCRATCH_LR = 600, 32, None
-#: Linear learning-rate warm-up of every ablation run, as a fraction of its steps (the same schedule shape for the
-#: N-step single network and the N/2-step TG and AG).
+#: Linear learning-rate warm-up of the from-scratch ``decoupled`` runs, as a fraction of their steps (the same
+#: schedule shape for the N-step single network and the N/2-step TG and AG); table5 / table7 keep their configs'.
 WARMUP_FRACTION = 0.1
-#: table7's fixed adversarial weights (the adaptive rule keeps lambda_G in [0.01, 0.05]).
-FIXED_LAMBDAS = (0.01, 0.03, 0.05)
+#: table7's fixed adversarial weights (the adaptive rule keeps lambda_G in [0.01, 0.05]). With a D that learns,
+#: 0.005 already costs contact F1 ~0.2 (docs/results/adversarial_runs.md), so 0.01-0.05 fixed are not run.
+FIXED_LAMBDAS = (0.001, 0.005)
+#: Held-out test windows the adversarial rows' own D is scored on (``dechoi eval disc-probe``'s default).
+DISC_WINDOWS = 333
 #: Scoring: the first test windows, sampler, steps, seeds.
 DEFAULT_WINDOWS, SCORE_SAMPLER, SCORE_STEPS, SCORE_SEEDS = 64, "dpm", 10, (0,)
 #: The columns of the ablation tables (a subset of dechoi_ros.metrics.table.COLUMNS).
 ABLATION_FIELDS = ("T_s", "T_e", "T_s_net", "T_e_net", "FS", "R_prec", "F1", "P_hand", "P_body", "MPJPE", "FID")
 ABLATION_COLUMNS = tuple(c for f in ABLATION_FIELDS for c in COLUMNS if c.field == f)
-#: Training options a finished or unfinished run must share with its recipe to be reused or resumed.
+#: Training options a finished or unfinished run must share with its recipe to be reused or resumed. max_steps is
+#: not one: it only bounds a run (the lr is warm-up then constant), so a run below the recipe's steps resumes to
+#: them and one above them is refused (:func:`run_state`).
 MATCH_KEYS = ("kind", "width", "layers", "heads", "ff_mult", "dropout", "text_mode", "text_encoder", "lr",
-              "warmup_steps", "batch_size", "grad_clip", "ema_decay", "loss_weights", "max_steps", "seed",
+              "warmup_steps", "batch_size", "grad_clip", "ema_decay", "loss_weights", "seed",
               "adversarial", "adv_lambda", "adv_disc_lr", "adv_points", "adv_motion", "adv_warmup_steps")
 #: Options newer than some stored runs: a run that does not name one was trained with this value.
 MATCH_DEFAULTS = {"adv_motion": False, "adv_warmup_steps": 0}
@@ -84,13 +102,23 @@ class Recipe:
     adversarial: bool = False
     adv_lambda: float = 0.0         # 0: the adaptive rule
     init_weights: str | None = None  # a shipped weights file to start from (non-strict); None: from scratch
+    config: str | None = None       # the training config it starts from (config/<stem>.yaml); None: train_<kind>
+    warmup_fraction: float | None = None  # lr warm-up as a fraction of steps; None: the config's warmup_steps
+    d_warmup: int = 0               # adversarial: D-only steps (the AG frozen) included in ``steps``
+
+    @property
+    def config_stem(self) -> str:
+        return self.config or f"train_{self.kind}"
 
     def describe(self) -> str:
         text = "" if self.text_mode is None else f", text {self.text_mode}"
         adv = (", no adversarial" if not self.adversarial else
                f", adversarial lambda_G {'adaptive' if not self.adv_lambda else f'{self.adv_lambda:g} fixed'}")
         start = f"from {repo_relative(self.init_weights)}" if self.init_weights else "from scratch"
-        return f"{self.kind.upper()} {start}, {self.steps} steps x batch {self.batch_size}{text}{adv}"
+        steps = (f"{self.steps} steps ({self.d_warmup} D-only + {self.steps - self.d_warmup} AG updates)"
+                 if self.d_warmup else f"{self.steps} steps")
+        return (f"{self.kind.upper()} {start}, {steps} x batch {self.batch_size}{text}{adv}, "
+                f"config/{self.config_stem}.yaml")
 
 
 @dataclass(frozen=True)
@@ -120,7 +148,9 @@ class AblationOptions:
     rows: list[str] | None = None       # None: every row of the table
     train: bool = True
     evaluate: bool = True
-    steps: int | None = None            # table5/table7: fine-tuning steps; decoupled: N
+    steps: int | None = None            # table5/table7: AG updates (adversarial rows add d_warmup); decoupled: N
+    d_warmup: int | None = None         # table5/table7 adversarial rows' D-only steps; None: the config's (300)
+    disc_windows: int = DISC_WINDOWS    # held-out test windows of the adversarial rows' D accuracy (0: all)
     batch_size: int | None = None
     lr: float | None = None
     windows: int = DEFAULT_WINDOWS
@@ -144,6 +174,8 @@ class AblationResult:
     scored: list[str] = field(default_factory=list)    # rows scored now
     cached: list[str] = field(default_factory=list)    # rows whose scores were found
     skipped: dict[str, str] = field(default_factory=dict)  # row -> why it has no score
+    disc_scored: list[str] = field(default_factory=list)   # adversarial rows whose own D was scored now
+    disc_cached: list[str] = field(default_factory=list)   # ... whose own-D scores were found
     paths: dict[str, str] = field(default_factory=dict)
 
 
@@ -161,11 +193,16 @@ def table_rows(opts: AblationOptions) -> list[Row]:
     if opts.table in ("table5", "table7"):
         steps = opts.steps or FINETUNE_STEPS
         batch = opts.batch_size or FINETUNE_BATCH
-        lr = opts.lr or FINETUNE_LR
         init = opts.init_ag or _shipped("ag.pt")
+        warm = opts.d_warmup
+        if warm is None:
+            warm = int(_config_value(ADVERSARIAL_CONFIG, "adv_warmup_steps", 0))
 
         def ft(name: str, text_mode: str, adv: bool, lam: float = 0.0) -> Recipe:
-            return Recipe(name, "ag", steps, batch, lr, text_mode, adv, lam, init)
+            if not adv:
+                return Recipe(name, "ag", steps, batch, opts.lr, text_mode, False, 0.0, init, config=FINETUNE_CONFIG)
+            return Recipe(name, "ag", steps + warm, batch, opts.lr, text_mode, True, lam, init,
+                          config=ADVERSARIAL_CONFIG, d_warmup=warm)
 
         full = ft("full", "cross", True)
         if opts.table == "table5":
@@ -182,9 +219,9 @@ def table_rows(opts: AblationOptions) -> list[Row]:
         raise DechoiError(f"decoupled: --steps must be at least 2 (the TG and the AG get half each), got {n}")
     batch = opts.batch_size or SCRATCH_BATCH
     lr = opts.lr or SCRATCH_LR
-    chois = Recipe("scratch_chois", "chois", n, batch, lr)
-    tg = Recipe("scratch_tg", "tg", n // 2, batch, lr)
-    ag = Recipe("scratch_ag", "ag", n - n // 2, batch, lr)
+    chois = Recipe("scratch_chois", "chois", n, batch, lr, warmup_fraction=WARMUP_FRACTION)
+    tg = Recipe("scratch_tg", "tg", n // 2, batch, lr, warmup_fraction=WARMUP_FRACTION)
+    ag = Recipe("scratch_ag", "ag", n - n // 2, batch, lr, warmup_fraction=WARMUP_FRACTION)
     single, split = f"{n} steps", f"TG {n // 2} + AG {n - n // 2} steps"
     return [Row("chois", f"CHOIS-style single network, {single}, no guidance", "chois", chois=chois, guidance=False),
             Row("chois_guided", f"CHOIS-style single network, {single}, guidance", "chois", chois=chois),
@@ -216,17 +253,32 @@ def unique_recipes(rows: list[Row]) -> list[Recipe]:
     return list(seen.values())
 
 
+def _config_value(stem: str, key: str, default: Any = None) -> Any:
+    """One option of config/<stem>.yaml (``default`` when it does not name it)."""
+    import yaml
+
+    path = REPO_DIR / "config" / f"{stem}.yaml"
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise DechoiError(f"training config {repo_relative(path)} is unreadable ({type(err).__name__})") from None
+    return data.get(key, default) if isinstance(data, dict) else default
+
+
 # --------------------------------------------------------------------------------------------------- training
 def recipe_config(rec: Recipe, opts: AblationOptions):
-    """The :class:`TrainConfig` of ``rec``: the kind's YAML with the recipe's budget and options."""
+    """The :class:`TrainConfig` of ``rec``: its config (config/<stem>.yaml) with the recipe's budget and options."""
     from dechoi_ros.training.config import TrainConfig
 
     overrides = dict(data_dir=opts.data_dir, out_dir=str(Path(opts.runs_dir) / rec.name), max_steps=rec.steps,
-                     batch_size=rec.batch_size, lr=rec.lr, warmup_steps=max(1, round(WARMUP_FRACTION * rec.steps)),
-                     text_mode=rec.text_mode, adversarial=rec.adversarial,
+                     batch_size=rec.batch_size, lr=rec.lr, text_mode=rec.text_mode, adversarial=rec.adversarial,
                      adv_lambda=rec.adv_lambda if rec.adversarial else None, num_threads=opts.threads)
+    if rec.warmup_fraction is not None:
+        overrides["warmup_steps"] = max(1, round(rec.warmup_fraction * rec.steps))
+    if rec.adversarial:
+        overrides["adv_warmup_steps"] = rec.d_warmup
     overrides.update(opts.train_overrides)
-    return TrainConfig.from_yaml(REPO_DIR / "config" / f"train_{rec.kind}.yaml", **overrides)
+    return TrainConfig.from_yaml(REPO_DIR / "config" / f"{rec.config_stem}.yaml", **overrides)
 
 
 def _load(path: Path) -> dict[str, Any]:
@@ -240,8 +292,10 @@ def _load(path: Path) -> dict[str, Any]:
 
 
 def run_state(rec: Recipe, cfg) -> str:
-    """``"new"``, ``"partial"`` (resume it) or ``"finished"`` (reuse it) for the run folder of ``rec``; a folder
-    that holds a run of other options is a one-line error."""
+    """``"new"``, ``"partial"`` (resume it: its step is below the recipe's) or ``"finished"`` (reuse it: ``ema.pt``
+    at the recipe's step) for the run folder of ``rec``; a folder that holds a run of other options, or one past the
+    recipe's steps (its weights are past the budget), is a one-line error. ``max_steps`` is not compared: it only
+    bounds a run."""
     folder = Path(cfg.out_dir)
     ema, last = folder / "ema.pt", folder / "last.pt"
     if not ema.is_file() and not last.is_file():
@@ -262,7 +316,10 @@ def run_state(rec: Recipe, cfg) -> str:
     if diff:
         raise DechoiError(f"{repo_relative(folder)} holds a run of other options ({'; '.join(diff[:4])}): "
                           f"pass another --runs folder or remove that run")
-    if ema.is_file() and step >= cfg.max_steps:
+    if step > cfg.max_steps:
+        raise DechoiError(f"{repo_relative(folder)} holds a run at step {step}, past this recipe's {cfg.max_steps} "
+                          f"steps (its weights are past the budget): pass another --runs folder or remove that run")
+    if ema.is_file() and step == cfg.max_steps:
         return "finished"
     return "partial"
 
@@ -390,7 +447,8 @@ def training_summary(rec: Recipe, opts: AblationOptions) -> dict[str, Any] | Non
                 except ValueError:
                     continue
                 if isinstance(r, dict) and "d_real" in r and "d_fake" in r:
-                    adv.update(d_real=r["d_real"], d_fake=r["d_fake"], log_step=r.get("step"))
+                    adv.update(d_real=r["d_real"], d_fake=r["d_fake"], train_d_acc=r.get("train_d_acc"),
+                               log_step=r.get("step"))
                     break
         out["adversarial"] = adv
     return out
@@ -485,10 +543,24 @@ def _table_row(data: dict[str, Any] | None, label: str):
 class _Scoring:
     """The test windows, evaluator and text encoder, loaded once per process; the GT row scored once."""
 
-    def __init__(self, opts: AblationOptions, windows=None, evaluator=None) -> None:
-        self.opts, self._windows, self._evaluator = opts, windows, evaluator
+    def __init__(self, opts: AblationOptions, windows=None, evaluator=None, disc_windows=None) -> None:
+        self.opts, self._windows, self._evaluator, self._disc_windows = opts, windows, evaluator, disc_windows
         self.evaluator_id = "<injected>" if evaluator is not None else None
         self.gt_cache: dict = {}
+
+    def disc_windows(self):
+        """The held-out windows of the adversarial rows' own D (those of ``dechoi eval disc-probe``)."""
+        if self._disc_windows is None:
+            from dechoi_ros.experiments.discriminator_probe import heldout_windows
+
+            if not self.opts.data_dir:
+                raise DechoiError("ablation scoring needs a dataset (pass --data DIR)")
+            self._disc_windows = heldout_windows(self.opts.data_dir, self.opts.disc_windows, SCORE_SEEDS[0])
+        return self._disc_windows
+
+    def disc_source(self) -> str:
+        w = self.disc_windows()
+        return f"{w.source}, {len(w)} held-out windows (seed {SCORE_SEEDS[0]})"
 
     def windows(self):
         if self._windows is None:
@@ -557,6 +629,81 @@ class _Scoring:
                 "command": self.opts.command}
 
 
+def _disc_row(row: Row) -> bool:
+    """Whether ``row`` has an adversarial recipe (its run's own D is scored)."""
+    return any(r.adversarial for r in row.recipes())
+
+
+def disc_key(row: Row, opts: AblationOptions, source: str) -> dict[str, Any]:
+    """What an adversarial row's own-D accuracy depends on: its ``disc.pt`` (file digest) and AG (network digest),
+    the held-out windows, the sampler."""
+    from dechoi_ros.io_safety import file_digest
+
+    rec = next(r for r in row.recipes() if r.adversarial)
+    folder = Path(opts.runs_dir) / rec.name
+    disc = folder / "disc.pt"
+    if not disc.is_file():
+        raise DechoiError(f"{row.name}: no discriminator at {repo_relative(disc)}")
+    return {"what": "own D accuracy", "disc": file_digest(disc), "ag": weights_digest(folder / "ema.pt"),
+            "data": source, "sampler": SCORE_SAMPLER, "steps": SCORE_STEPS, "seed": SCORE_SEEDS[0], "points": 64}
+
+
+def disc_accuracy(row: Row, opts: AblationOptions, scoring: _Scoring, key: dict[str, Any]) -> dict[str, Any]:
+    """The row's own ``disc.pt`` on the held-out windows, real vs the row's AG's sampled windows
+    (:func:`~dechoi_ros.experiments.discriminator_probe.own_disc_accuracy`, as ``disc-probe --trained-disc``)."""
+    from dechoi_ros.experiments.discriminator_probe import own_disc_accuracy
+
+    rec = next(r for r in row.recipes() if r.adversarial)
+    paths = _row_weights(row, opts)
+    started = time.time()
+    figures = own_disc_accuracy(Path(opts.runs_dir) / rec.name / "disc.pt", scoring.generators(row, paths).pipe,
+                                scoring.disc_windows(), SCORE_SAMPLER, SCORE_STEPS, SCORE_SEEDS[0],
+                                num_points=key["points"])
+    return {"key": key, "disc": figures, "wall_s": round(time.time() - started, 1), "command": opts.command,
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+
+
+def _disc_path(opts: AblationOptions, key: dict[str, Any]) -> Path:
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    return Path(opts.runs_dir) / "scores" / f"disc_{digest}.json"
+
+
+def _disc_lookup(row: Row, opts: AblationOptions, scoring: _Scoring) -> tuple[dict | None, dict | None]:
+    """``(key, the kept own-D scores or None)`` of an adversarial row whose runs have finished; (None, None)
+    otherwise."""
+    if not _disc_row(row) or _unfinished(row, opts):
+        return None, None
+    key = disc_key(row, opts, scoring.disc_source())
+    path = _disc_path(opts, key)
+    if path.is_file():
+        try:
+            data = json.loads(path.read_text())
+            if data.get("key") == key:
+                return key, data
+        except (OSError, ValueError):
+            pass
+    return key, None
+
+
+def score_discs(rows: list[Row], opts: AblationOptions, result: AblationResult, scoring: _Scoring) -> None:
+    """Score the own D of each adversarial row whose runs have finished and whose D scores are not kept yet."""
+    from dechoi_ros.io_safety import atomic_write_json
+
+    for row in rows:
+        key, cached = _disc_lookup(row, opts, scoring)
+        if key is None:
+            continue
+        if cached is not None:
+            result.disc_cached.append(row.name)
+            continue
+        _say(opts, f"{row.name}: scoring its own D on {scoring.disc_source()}")
+        data = disc_accuracy(row, opts, scoring, key)
+        atomic_write_json(_disc_path(opts, key), data, indent=1)
+        result.disc_scored.append(row.name)
+        _say(opts, f"{row.name}: own D accuracy {data['disc']['acc']:.3f} (AUC {data['disc']['auc']:.3f}), "
+                   f"{data['wall_s']:.0f} s")
+
+
 def _lookup(row: Row, opts: AblationOptions, scoring: _Scoring) -> tuple[dict | None, dict | None, str | None]:
     """``(key, cached scores or None, why it cannot be scored or None)`` of a row."""
     why = _unfinished(row, opts)
@@ -616,8 +763,9 @@ def _training_note(row: Row, summaries: dict[str, dict | None]) -> str:
             rule = "adaptive" if not adv.get("fixed") else f"fixed {adv['fixed']:g}"
             text += (f"; adversarial rule final state: lambda_G {_fmt(adv.get('lam'))} ({rule}), EMA margin "
                      f"{_fmt(adv.get('ema_margin'), '.3f')} after {adv.get('updates', '?')} D updates, "
-                     f"d_real {_fmt(adv.get('d_real'), '.3f')} / d_fake {_fmt(adv.get('d_fake'), '.3f')} "
-                     f"(log.jsonl, step {adv.get('log_step', '?')})")
+                     f"d_real {_fmt(adv.get('d_real'), '.3f')} / d_fake {_fmt(adv.get('d_fake'), '.3f')}, "
+                     f"train_d_acc {_fmt(adv.get('train_d_acc'), '.3f')} (log.jsonl, step "
+                     f"{adv.get('log_step', '?')}; on the trainer's one-step x0 fakes, not used)")
         parts.append(text)
     return f"{row.name} ({row.label}): " + "; ".join(parts) + "."
 
@@ -626,16 +774,28 @@ def _budget_notes(table: str, rows: list[Row], opts: AblationOptions) -> list[st
     recs = unique_recipes(rows)
     first = recs[0]
     cfg = recipe_config(first, opts)
-    lr = f"Adam lr {cfg.lr:g}" + (" (the configs')" if first.lr is None else "")
-    warm = f"linear warm-up over the first {WARMUP_FRACTION:.0%} of each run's steps"
-    common = (f"EMA weights (decay {cfg.ema_decay:g} with warm-up) scored; seed {cfg.seed}; {lr}; {warm}; the rest as "
-              f"config/train_<kind>.yaml (width {cfg.width}, {cfg.layers} layers, {cfg.heads} heads, "
-              f"{cfg.text_encoder} text, gradient clip {cfg.grad_clip:g}).")
+    common = (f"EMA weights (decay {cfg.ema_decay:g} with warm-up) scored; seed {cfg.seed}; width {cfg.width}, "
+              f"{cfg.layers} layers, {cfg.heads} heads, {cfg.text_encoder} text, gradient clip {cfg.grad_clip:g}.")
     if table in ("table5", "table7"):
         init = repo_relative(first.init_weights) if first.init_weights else "scratch"
-        lines = [f"Budget: every row fine-tunes the AG from {init} for the same {first.steps} steps x batch "
-                 f"{first.batch_size} ({first.steps * first.batch_size} windows); the shipped TG plans the paths "
-                 f"of every row. " + common]
+        plain = next((r for r in recs if not r.adversarial), None)
+        adv = next((r for r in recs if r.adversarial), None)
+        updates = (plain or adv).steps - (0 if plain else adv.d_warmup)
+        text = (f"Budget: every row fine-tunes the AG from {init} with the same {updates} AG updates x batch "
+                f"{first.batch_size} ({updates * first.batch_size} windows); the shipped TG plans the paths of "
+                f"every row. ")
+        if plain is not None:
+            pc = recipe_config(plain, opts)
+            text += (f"Non-adversarial rows: config/{plain.config_stem}.yaml, {plain.steps} steps, Adam lr "
+                     f"{pc.lr:g}, linear warm-up over the first {pc.warmup_steps} updates, then constant. ")
+        if adv is not None:
+            ac = recipe_config(adv, opts)
+            text += (f"Adversarial rows: config/{adv.config_stem}.yaml, {adv.steps} steps: {adv.d_warmup} D-only "
+                     f"steps first (the AG frozen and given no L_G, D trained alone on its x0 estimates), then the "
+                     f"{adv.steps - adv.d_warmup} AG updates, Adam lr {ac.lr:g}, linear warm-up over the first "
+                     f"{ac.warmup_steps} AG updates, then constant. ")
+        lines = [text + common + " (Earlier pages used 150 steps at the trainer's D lr 2e-5, where D stayed at "
+                 "chance.)"]
         if table == "table5":
             lines.append("The token rows start from cross-attention weights (non-strict init, the trainer's "
                          "--init-weights): the token layout has no tensor of its own, so none starts fresh (missing "
@@ -646,12 +806,24 @@ def _budget_notes(table: str, rows: list[Row], opts: AblationOptions) -> list[st
                          "feed-forward) takes, by name, the decoder layer's norm2 (before cross-attention; the "
                          "decoder's feed-forward norm is norm3). Within the same budget the token rows have to "
                          "learn that path, which the cross rows inherit.")
-        lines.append(f"Adversarial rows: contact-aware discriminator (dechoi_ros/models/discriminator.py, fresh at "
-                     f"the start of each run, Adam lr {cfg.adv_disc_lr:g}, {cfg.adv_points} object points), one D step "
-                     f"per generator step, hinge losses; adaptive lambda_G: EMA (0.98) of D's margin, x1.02 above "
-                     f"1.0, /1.02 below 0.25, kept in [0.01, 0.05], starting at 0.01 "
-                     f"(dechoi_ros/training/adversarial.py).")
+        else:
+            lines.append(f"Fixed lambda_G {', '.join(f'{v:g}' for v in FIXED_LAMBDAS)} and the adaptive rule (one "
+                         f"run with Table 5's full row). The earlier fixed values 0.01-0.05 are not run: with a D "
+                         f"that learns, 0.005 already costs contact F1 ~0.2 against plain fine-tuning "
+                         f"(docs/results/adversarial_runs.md: 0.581 against 0.800), so larger fixed weights are not "
+                         f"worth the CPU.")
+        if adv is not None:
+            ac = recipe_config(adv, opts)
+            lines.append(f"Adversarial rows: contact-aware discriminator (dechoi_ros/models/discriminator.py, fresh "
+                         f"at the start of each run, Adam lr {ac.adv_disc_lr:g}, {ac.adv_points} object points, "
+                         f"end-effector motion inputs {'on' if ac.adv_motion else 'off'}), one D step per step "
+                         f"(the warm-up's included), hinge losses; adaptive lambda_G: EMA (0.98) of D's margin, x1.02 "
+                         f"above 1.0, /1.02 below 0.25, kept in [0.01, 0.05], starting at 0.01 "
+                         f"(dechoi_ros/training/adversarial.py).")
         return lines
+    lr = f"Adam lr {cfg.lr:g}" + (" (the configs')" if first.lr is None else "")
+    common = (f"{lr}; linear warm-up over the first {WARMUP_FRACTION:.0%} of each run's steps; the rest as "
+              f"config/train_<kind>.yaml. " + common)
     chois = next(r for r in recs if r.kind == "chois")
     tg = next(r for r in recs if r.kind == "tg")
     ag = next(r for r in recs if r.kind == "ag")
@@ -677,14 +849,21 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
     with RunLock(Path(opts.runs_dir) / "scores", "ablation table writer", wait_s=300.0):
         summaries = {rec.name: training_summary(rec, opts) for rec in unique_recipes(rows)}
         table_rows_out, per_row, missing, gt, commands = [], {}, [], None, []
+        with_disc = any(_disc_row(r) for r in rows)
+        discs, disc_missing = {}, []
         for row in rows:
             key, data, why = _lookup(row, opts, scoring)
+            if _disc_row(row):
+                discs[row.name] = _disc_lookup(row, opts, scoring)[1]
+                if discs[row.name] is None:
+                    disc_missing.append(row.name)
             per_row[row.name] = {"label": row.label, "method": row.method, "guidance": row.guidance,
                                  "recipes": [asdict(r) for r in row.recipes()], "key": key,
                                  "scores": None if data is None else data.get("row"),
                                  "scoring": None if data is None else data.get("scoring"),
                                  "weights": None if data is None else data.get("weights"),
-                                 "training": {r.name: summaries.get(r.name) for r in row.recipes()}}
+                                 "training": {r.name: summaries.get(r.name) for r in row.recipes()},
+                                 "own_disc": (discs.get(row.name) or {}).get("disc")}
             table_rows_out.append(_table_row(None if data is None else data.get("row"), row.label))
             if data is None:
                 missing.append(f"{row.name} ({why or 'not scored yet'})")
@@ -711,6 +890,8 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
         train_windows = next((s["train_windows"] for s in summaries.values() if s and s.get("train_windows")), None)
         notes.append(f"Training data: {repo_relative(opts.data_dir) if opts.data_dir else '(injected)'}"
                      + (f", {train_windows} stride-30 training windows." if train_windows else "."))
+        if with_disc:
+            notes.append(_disc_note(rows, discs, disc_missing))
         notes += ["Training, " + _training_note(r, summaries) for r in rows]
         weights = [f"{name}: " + ", ".join(f"{net} {p}" for net, p in v["weights"].items())
                    for name, v in per_row.items() if v.get("weights")]
@@ -728,11 +909,53 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
         out = Path(opts.out_dir)
         md = write_markdown(table_rows_out, out / f"{opts.table}.md", TITLES[opts.table], notes, ABLATION_COLUMNS)
         csv = write_csv(table_rows_out, out / f"{opts.table}.csv", ABLATION_COLUMNS)
+        if with_disc:  # the own-D columns, after the metric columns; GT and non-adversarial rows: "-"
+            figures = [None] + [(discs.get(r.name) or {}).get("disc") for r in rows]
+            _append_columns(md, csv, [("D acc", "D_acc", "acc"), ("D AUC", "D_AUC", "auc")], figures)
         record = {"table": opts.table, "title": TITLES[opts.table], "rows": per_row, "gt": gt, "notes": notes}
         # every path inside (run configs, init weights) relative to the repo, as the notes are
         record = json.loads(repo_relative_text(json.dumps(record, default=str)))
         js = atomic_write_json(out / f"{opts.table}_run.json", record, indent=1)
     return {"markdown": str(md), "csv": str(csv), "json": str(js)}
+
+
+def _disc_note(rows: list[Row], discs: dict[str, dict | None], missing: list[str]) -> str:
+    first = next((d for d in discs.values() if d), None)
+    where = (f"{first['disc']['windows']} held-out test windows ({first['key']['data']})" if first else
+             f"{DISC_WINDOWS} held-out test windows")
+    text = (f"D acc / D AUC: each adversarial row's own discriminator (its run's disc.pt, the state at the end of "
+            f"training) on {where}: the first window of each test sequence (other subjects than training), real vs "
+            f"that row's AG's sampled windows (sampler {SCORE_SAMPLER} {SCORE_STEPS} steps, seed {SCORE_SEEDS[0]}, "
+            f"unguided, along the windows' ground-truth paths), a window is called real when its mean frame score "
+            f"is > 0, balanced real / fake; AUC of the window scores. As `dechoi eval disc-probe --trained-disc` "
+            f"(dechoi_ros/experiments/discriminator_probe.py own_disc_accuracy). 0.5 = chance. '-' = no "
+            f"adversarial term. The trainer's train_d_acc (one-step x0 fakes, easier) is listed in the training "
+            f"notes and not used.")
+    per = [f"{name} {d['disc']['acc']:.3f} (AUC {d['disc']['auc']:.3f}; mean D real {d['disc']['d_real']:.2f} / "
+           f"fake {d['disc']['d_fake']:.2f}; {d['wall_s']:.0f} s)" for name, d in discs.items() if d]
+    if per:
+        text += " Per row: " + ", ".join(per) + "."
+    if missing:
+        text += " Not scored yet: " + ", ".join(missing) + "."
+    return text
+
+
+def _append_columns(md: Path, csv: Path, columns: list[tuple[str, str, str]], figures: list[dict | None]) -> None:
+    """Append ``columns`` ((Markdown header, CSV header, figure key)) to the table of ``md`` and ``csv``, one value
+    per table row from ``figures`` (None: '-' / empty)."""
+    lines = md.read_text(encoding="utf-8").split("\n")
+    start = next(i for i, line in enumerate(lines) if line.startswith("| Method |"))
+    lines[start] += "".join(f" {head} |" for head, _, _ in columns)
+    lines[start + 1] += "---:|" * len(columns)
+    for i, fig in enumerate(figures):
+        lines[start + 2 + i] += "".join(f" {'-' if not fig else format(float(fig[k]), '.3f')} |"
+                                        for _, _, k in columns)
+    md.write_text("\n".join(lines), encoding="utf-8")
+    rows = csv.read_text(encoding="utf-8").splitlines()
+    rows[0] += "".join(f",{c}" for _, c, _ in columns)
+    for i, fig in enumerate(figures):
+        rows[1 + i] += "".join(f",{'' if not fig else repr(float(fig[k]))}" for _, _, k in columns)
+    csv.write_text("\n".join(rows) + "\n", encoding="utf-8")
 
 
 def scoring_source(scoring: _Scoring) -> str:
@@ -743,10 +966,12 @@ def scoring_source(scoring: _Scoring) -> str:
 
 
 # ------------------------------------------------------------------------------------------------------- main
-def run_ablation(opts: AblationOptions, *, data=None, bank=None, windows=None, evaluator=None) -> AblationResult:
+def run_ablation(opts: AblationOptions, *, data=None, bank=None, windows=None, evaluator=None,
+                 disc_windows=None) -> AblationResult:
     """Train what ``opts`` selects (unless ``opts.train`` is off), score it (unless ``opts.evaluate`` is off) and
-    write the table. ``data`` (a TrainingData), ``bank`` (a TextBank), ``windows`` (TestWindows) and ``evaluator``
-    replace what would be loaded from ``opts.data_dir`` (tests)."""
+    write the table. ``data`` (a TrainingData), ``bank`` (a TextBank), ``windows`` (TestWindows), ``evaluator`` and
+    ``disc_windows`` (TestWindows with rest_offsets: the own-D held-out set) replace what would be loaded from
+    ``opts.data_dir`` (tests)."""
     if opts.windows < 1:
         raise DechoiError(f"--windows must be at least 1, got {opts.windows}")
     if not (opts.train or opts.evaluate):
@@ -763,7 +988,8 @@ def run_ablation(opts: AblationOptions, *, data=None, bank=None, windows=None, e
         if result.stopped:
             return result
     if opts.evaluate:
-        scoring = _Scoring(opts, windows, evaluator)
+        scoring = _Scoring(opts, windows, evaluator, disc_windows)
         score_rows(rows, opts, result, scoring)
+        score_discs(rows, opts, result, scoring)
         result.paths = write_tables(all_rows, opts, scoring)
     return result

@@ -371,6 +371,36 @@ def score_trained_disc(path: str | Path, held_real: DiscInputs, held_fake: DiscI
             **figures}
 
 
+def heldout_windows(data_dir: str | Path, n: int, seed: int = 0):
+    """The probe's held-out windows: ``n`` of the test split's first windows (a seeded subset; 0 or more than the
+    split = all), as :func:`run_probe` takes them for ``--heldout-windows n``."""
+    return _windows(ProbeConfig(data_dir=str(data_dir), seed=seed), "test", n)
+
+
+def own_disc_accuracy(path: str | Path, pipe, windows, sampler: str = "dpm", steps: int = 10, seed: int = 0,
+                      batch_size: int = 32, num_points: int = 64) -> dict[str, Any]:
+    """A run's own ``disc.pt`` on ``windows`` (with ``rest_offsets``): real vs ``pipe``'s AG's sampled windows along
+    their ground-truth paths (unguided, no foot planting), D's inputs in that AG's normalisation: what
+    ``dechoi eval disc-probe --trained-disc`` reports (:func:`run_probe` with :func:`score_trained_disc`), without
+    the probe's own D. Adds the sampling time (``sampling_s``) and the windows' count."""
+    from dechoi_ros.errors import DataFileError
+    from dechoi_ros.models.discriminator import load_discriminator
+
+    if windows.rest_offsets is None:
+        raise DataFileError("own D accuracy: the windows have no rest_offsets (rebuild the window cache)")
+    loaded = load_discriminator(path)
+    ag = pipe.ag
+    offsets = torch.as_tensor(windows.rest_offsets, dtype=torch.float32)
+    bps = torch.as_tensor(windows.bps)
+    real = disc_inputs(ag, ag.normalize(torch.as_tensor(windows.features)), offsets, bps, num_points)
+    t0 = time.time()
+    metric = generate_samples(pipe, windows, sampler, steps, seed, batch_size)
+    sampling_s = time.time() - t0
+    fake = disc_inputs(ag, ag.normalize(torch.as_tensor(metric)), offsets, bps, num_points)
+    return {**score_trained_disc(path, real, fake, loaded), "windows": len(windows),
+            "sampling_s": round(sampling_s, 1)}
+
+
 # ----------------------------------------------------------------------------------------------- the study
 def _cache_key(cfg: ProbeConfig, split: str, n: int, source: str) -> str:
     from dechoi_ros.settings import REPO_DIR
