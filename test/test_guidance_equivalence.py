@@ -2,6 +2,7 @@
 written out, the onset term on its frames only, the hoisted refinement and the vectorised object floor check, each
 against a straightforward reference kept here."""
 import numpy as np
+import pytest
 import torch
 from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from scipy.spatial.transform import Rotation
@@ -10,7 +11,7 @@ from dechoi_ros.body.rotations import rot6d_to_matrix
 from dechoi_ros.body.skeleton import HAND_JOINTS, NUM_JOINTS, PARENTS
 from dechoi_ros.data.features import nearest_rotation
 from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D, OBJ_POS, OBJ_ROT, ROOT_POS
-from dechoi_ros.guidance import GuidanceConfig, make_guidance_hook
+from dechoi_ros.guidance import GuidanceConfig, closed_form, make_guidance_hook
 from dechoi_ros.guidance.hook import EFFECTOR_FEET
 from dechoi_ros.guidance.object_floor import ground_object, heading_rotation
 from dechoi_ros.guidance.terms import (consistency_loss, contact_loss, fk_positions, floor_loss, frame_selection,
@@ -102,7 +103,9 @@ def _reference_refine(hook, x0):
     return torch.where(free.bool(), ag.normalize(metric.detach()), x0)
 
 
-def test_the_refinement_equals_the_plain_one_on_a_kick_and_a_lift():
+def _kick_and_lift():
+    """``(ag, feats, offsets, points)``: two windows whose object starts moving next to a hand (window 0 at frame 20,
+    window 1 at 37, so their onset frames pad differently in the batch)."""
     feats, offsets = metric_windows(2, frames=40, seed=7)
     hands = feats[..., JOINT_POS].reshape(2, 40, 24, 3)
     obj = hands[:, 19:20, HAND_JOINTS[0]] + torch.tensor([0.0, 0.12, 0.0])  # near the left hand at frame 19...
@@ -120,6 +123,11 @@ def test_the_refinement_equals_the_plain_one_on_a_kick_and_a_lift():
     ag.set_normalization(lo, hi)
     g = torch.Generator().manual_seed(4)
     points = torch.randn(2, 300, 3, generator=g) * torch.tensor([0.1, 0.08, 0.1])
+    return ag, feats, offsets, points
+
+
+def test_the_refinement_equals_the_plain_one_on_a_kick_and_a_lift():
+    ag, feats, offsets, points = _kick_and_lift()
     hook = make_guidance_hook(ag, config=GuidanceConfig(), rest_offsets=offsets, object_points_centred=points)
     x0 = normalize(feats, ag.feat_lo, ag.feat_hi)
     index, valid = hook.onset_selection(object_pose(feats))[:2]
@@ -179,3 +187,65 @@ def test_the_vectorised_object_floor_check_equals_the_per_frame_search():
         ref = _ground_object_per_frame(f, pts)
         assert np.abs(ref - f).max() > 0.01                # the check changes these windows
         assert np.allclose(ground_object(f, pts), ref, rtol=0, atol=1e-12)
+
+
+def _autograd_terms(hook, metric, offsets, pose, nearest, onset):
+    m = metric.clone().requires_grad_(True)
+    parts, near = hook.terms(m, offsets, pose, nearest, onset)
+    (grad,) = torch.autograd.grad(sum(parts.values()), m)
+    return grad, {n: float(v.detach()) for n, v in parts.items()}, near
+
+
+@pytest.mark.parametrize("weights", [
+    dict(),                                                              # the shipped terms together
+    dict(onset_contact=0.0, consistency=0.0, floor=0.0),                 # each alone
+    dict(contact=0.0, consistency=0.0, floor=0.0),
+    dict(contact=0.0, onset_contact=0.0, floor=0.0),
+    dict(contact=0.0, onset_contact=0.0, consistency=0.0, ankle_min_height=0.3, toe_min_height=0.2),
+])
+def test_the_closed_form_gradient_equals_autograd_term_by_term(weights):
+    ag, feats, offsets, points = _kick_and_lift()
+    g = torch.Generator().manual_seed(11)
+    feats = feats.clone()
+    feats[..., JOINT_ROT6D] += 0.05 * torch.randn(feats[..., JOINT_ROT6D].shape, generator=g)  # off SO(3), and
+    feats[..., JOINT_POS] += 0.02 * torch.randn(feats[..., JOINT_POS].shape, generator=g)      # FK != channels
+    hook = make_guidance_hook(ag, config=GuidanceConfig(**weights), rest_offsets=offsets, object_points_centred=points)
+    pose = object_pose(feats)
+    onset = hook.onset_selection(pose)
+    ref, ref_parts, ref_near = _autograd_terms(hook, feats, offsets, pose, None, onset)
+    grad, parts, near = closed_form.loss_and_grad(hook, feats, offsets, pose, None, onset, want_parts=True)
+    assert ref.abs().max() > 1e-3                                         # the terms pull on these windows
+    assert (near is None and ref_near is None) or torch.equal(near, ref_near)
+    assert parts.keys() == ref_parts.keys()
+    for name, value in ref_parts.items():
+        assert parts[name] == pytest.approx(value, rel=1e-5, abs=1e-9), name
+    assert torch.allclose(grad, ref, rtol=1e-4, atol=1e-5 * float(ref.abs().max()))
+
+
+def test_the_hook_takes_autograd_for_terms_the_closed_form_lacks_and_gives_the_same_with_either():
+    ag, feats, offsets, points = _kick_and_lift()
+    x0 = normalize(feats, ag.feat_lo, ag.feat_hi)
+    outs = {}
+    for autograd in (False, True):
+        hook = make_guidance_hook(ag, config=GuidanceConfig(), rest_offsets=offsets, object_points_centred=points)
+        hook.use_autograd = autograd
+        outs[autograd] = (hook.refine(x0), hook.history[-1])
+    assert (ag.denormalize(outs[False][0]) - ag.denormalize(outs[True][0])).abs().max() < 1e-5
+    assert outs[False][1] == pytest.approx(outs[True][1], rel=1e-5)
+    assert closed_form.supports(GuidanceConfig())
+    assert not closed_form.supports(GuidanceConfig(sliding=1.0))
+    assert not closed_form.supports(GuidanceConfig(moving_contact=1.0))
+
+
+def test_a_hook_reused_on_another_object_path_derives_its_pose_again():
+    ag, feats, offsets, points = _kick_and_lift()
+    x0 = normalize(feats, ag.feat_lo, ag.feat_hi)
+    moved = feats.clone()
+    moved[..., OBJ_POS] += torch.tensor([0.05, -0.04, 0.0])
+    x1 = normalize(moved, ag.feat_lo, ag.feat_hi)
+    hook = make_guidance_hook(ag, config=GuidanceConfig(), rest_offsets=offsets, object_points_centred=points)
+    hook.refine(x0)
+    reused = hook.refine(x1)
+    fresh = make_guidance_hook(ag, config=GuidanceConfig(), rest_offsets=offsets,
+                               object_points_centred=points).refine(x1)
+    assert torch.equal(reused, fresh)

@@ -16,20 +16,22 @@ from typing import Any
 
 import torch
 
-from dechoi_ros.body.skeleton import (HAND_JOINTS, LEFT_ANKLE, LEFT_TOE, NUM_JOINTS, RIGHT_ANKLE,
-                                      RIGHT_TOE)
-from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D
+from dechoi_ros.body.skeleton import HAND_JOINTS, NUM_JOINTS
+from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D, OBJ_POS, OBJ_ROT
 from dechoi_ros.errors import DechoiError
+from dechoi_ros.guidance import closed_form
 from dechoi_ros.guidance.config import DEFAULT_GUIDANCE, GuidanceConfig
-from dechoi_ros.guidance.terms import (bps_points, consistency_loss, contact_loss, fk_positions, floor_loss,
-                                       frame_selection, moving_contact_loss, nearest_points, object_pose,
-                                       onset_frames, onset_loss_at, rest_offsets_from_frame, sliding_loss,
-                                       smooth_along_time, to_object_frame, upper_body_channels)
+from dechoi_ros.guidance.terms import (EFFECTOR_FEET, EFFECTORS, bps_points, consistency_loss, contact_loss,
+                                       fk_positions, floor_loss, frame_selection, moving_contact_loss,
+                                       nearest_points, object_pose, onset_frames, onset_loss_at,
+                                       rest_offsets_from_frame, sliding_loss, smooth_along_time, to_object_frame,
+                                       upper_body_channels)
 
-#: the foot joints that can strike an object (ankles and toes)
-EFFECTOR_FEET = (LEFT_ANKLE, RIGHT_ANKLE, LEFT_TOE, RIGHT_TOE)
-#: the onset term's end effectors: hands first, then feet
-_EFFECTORS = torch.tensor(list(HAND_JOINTS) + list(EFFECTOR_FEET))
+#: the object's channels (centroid and rotation): conditions of the AG, the same at every sampler step
+OBJ_CHANNELS = slice(OBJ_POS.start, OBJ_ROT.stop)
+
+__all__ = ["EFFECTOR_FEET", "GuidanceHook", "make_guidance_hook", "make_hooks"]
+
 
 
 class GuidanceHook:
@@ -51,6 +53,11 @@ class GuidanceHook:
         self._points_sq = self.points.square().sum(-1)
         #: loss terms (metres^2, summed) before the first gradient step of each call, for diagnostics
         self.history: list[dict[str, float]] = []
+        #: True: every gradient by autograd (the reference the closed form is tested against); False: the closed
+        #: form (:mod:`dechoi_ros.guidance.closed_form`) wherever it covers the config's terms
+        self.use_autograd = False
+        #: (conditioned entries, what refine derives from them alone): see :meth:`_fixed_inputs`
+        self._fixed: tuple | None = None
 
     def terms(self, metric: torch.Tensor, offsets: torch.Tensor, pose: tuple[torch.Tensor, torch.Tensor],
               nearest: torch.Tensor | None = None,
@@ -84,7 +91,7 @@ class GuidanceHook:
             if index.shape[1] == 0:  # no impact in any window: the term is 0 and pulls nothing
                 out["onset_contact"] = metric.new_zeros(())
             else:
-                ends = fk.index_select(-2, _EFFECTORS.to(fk.device))  # (B, T, E, 3)
+                ends = fk.index_select(-2, EFFECTORS.to(fk.device))  # (B, T, E, 3)
                 ends = torch.gather(ends, 1, index[..., None, None].expand(-1, -1, *ends.shape[2:]))
                 local = to_object_frame(ends, rel, centroid)
                 near_ends = nearest_points(local, self.points.to(local), self._points_sq.to(local))
@@ -116,6 +123,25 @@ class GuidanceHook:
             centroid = torch.gather(pose[1], 1, index[..., None].expand(-1, -1, 3))
         return index, valid, rel, centroid
 
+    def _fixed_inputs(self, metric: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor],
+                                                            tuple | None]:
+        """``(rest offsets, object pose, impact frames)`` of metric x0 (B, T, 216), under no_grad.
+
+        All three depend only on conditioned entries (the object path and the start frame), which are the same at
+        every sampler step, so they are computed at the first call and reused while those entries are unchanged
+        (the pose's SO(3) projection was a quarter of a refinement's cost).
+        """
+        key = (metric[..., OBJ_CHANNELS], metric[:, 0])
+        cached = self._fixed
+        if cached is not None and all(a.shape == b.shape and torch.equal(a, b) for a, b in zip(cached[0], key)):
+            return cached[1]
+        offsets = self.rest_offsets if self.rest_offsets is not None else rest_offsets_from_frame(metric[:, 0])
+        offsets = offsets.to(metric)
+        pose = object_pose(metric)
+        onset = self.onset_selection(pose) if self.config.onset_contact > 0 else None
+        self._fixed = ((key[0].clone(), key[1].clone()), (offsets, pose, onset))
+        return self._fixed[1]
+
     def refine(self, x0: torch.Tensor) -> torch.Tensor:
         """``config.iterations`` gradient steps on normalised x0 (B, T, 216); conditioned entries kept.
 
@@ -135,12 +161,20 @@ class GuidanceHook:
             step[JOINT_ROT6D] *= cfg.rotation_step_scale
             step = step * free
             metric = ag.denormalize(x0.detach())
-            offsets = self.rest_offsets if self.rest_offsets is not None else rest_offsets_from_frame(metric[:, 0])
-            offsets = offsets.to(metric)
-            pose = object_pose(metric)
-            onset = self.onset_selection(pose) if cfg.onset_contact > 0 else None
+            offsets, pose, onset = self._fixed_inputs(metric)
             upper = upper_body_channels() if cfg.smooth_frames > 0 else None
         nearest = None
+        if closed_form.supports(cfg) and not self.use_autograd:
+            with torch.no_grad():
+                for k in range(cfg.iterations):
+                    grad, parts, nearest = closed_form.loss_and_grad(self, metric, offsets, pose, nearest, onset,
+                                                                     want_parts=k == 0)
+                    if k == 0:
+                        self.history.append(parts)
+                    if upper is not None:
+                        grad = smooth_along_time(grad, cfg.smooth_frames, upper)
+                    metric = metric - step * grad
+            return torch.where(free.bool(), ag.normalize(metric), x0)
         with torch.enable_grad():
             for k in range(cfg.iterations):
                 metric = metric.detach().requires_grad_(True)

@@ -43,6 +43,12 @@ TRACK_RAMP = 15
 TRACK_CATCH_UP = 30
 
 
+def _nearest_distance(query: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """(B, T): the distance from each query point (B, T, 2) to the nearest of ``points`` (B, N, 2), by differences
+    (not the |a|^2 + |b|^2 - 2ab form, whose rounding could move a point across the reach threshold)."""
+    return torch.cdist(query, points, compute_mode="donot_use_mm_for_euclid_dist").amin(dim=-1)
+
+
 def track_projection(obj: torch.Tensor, root: torch.Tensor, track: torch.Tensor, valid: torch.Tensor,
                      rest_z: torch.Tensor, ramp: int = TRACK_RAMP) -> tuple[torch.Tensor, torch.Tensor]:
     """Object and root paths (B, T, 3, metres) with the object's xy pulled onto ``track`` (B, T, 2) once lifted.
@@ -100,7 +106,7 @@ class RestUntilReachedHook:
         """Metric paths (B, T, 6: object centroid, root) -> the same with the object at rest until reached."""
         obj, root = paths[..., :3], paths[..., 3:]
         surface = self.start[:, None, :2] + self.points[..., :2].to(paths)  # (B, N, 2)
-        gap = torch.cdist(root[..., :2], surface).amin(dim=-1)  # (B, T) root to the nearest surface point
+        gap = _nearest_distance(root[..., :2], surface)  # (B, T) root to the nearest surface point
         reached = torch.cummax((gap < self.reach).to(torch.int64), dim=1).values.bool()
         reached[:, -1] = True  # the goal frame is the goal whatever the root does
         b, t = reached.shape
@@ -116,8 +122,9 @@ class RestUntilReachedHook:
         z = torch.maximum(held[..., 2], torch.minimum(lowest, start_z)[:, None])
         # and an object nobody can hold does not float: when it starts and ends at one height (pushed,
         # kicked, pulled, carried and put back down), it stays no higher than that while out of reach
-        around = held[..., None, :2] + self.points[:, None, :, :2].to(paths)  # (B, T, N, 2) surface now
-        unheld = (root[..., None, :2] - around).norm(dim=-1).amin(dim=-1) >= self.reach  # (B, T)
+        # root to the surface now: the root relative to the held centroid against the centred points (one fused
+        # distance kernel; the (B, T, N, 2) surface positions cost 4x as much to build)
+        unheld = _nearest_distance(root[..., :2] - held[..., :2], self.points[..., :2].to(paths)) >= self.reach
         level = (held[:, -1, 2] - start_z).abs() < LEVEL_TOLERANCE  # (B,)
         z = torch.where(unheld & level[:, None], torch.minimum(z, start_z[:, None]), z)
         obj = torch.cat([held[..., :2], z[..., None]], dim=-1)

@@ -14,7 +14,7 @@ import roma
 import torch
 import torch.nn.functional as F
 
-from dechoi_ros.body.skeleton import (LEFT_ANKLE, LEFT_TOE, NUM_JOINTS, NUM_ROT_JOINTS, PARENTS,
+from dechoi_ros.body.skeleton import (HAND_JOINTS, LEFT_ANKLE, LEFT_TOE, NUM_JOINTS, NUM_ROT_JOINTS, PARENTS,
                                       RIGHT_ANKLE, RIGHT_TOE)
 from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D, OBJ_POS, OBJ_ROT, ROOT_POS
 from dechoi_ros.errors import DechoiError
@@ -22,6 +22,10 @@ from dechoi_ros.errors import DechoiError
 TOES = (LEFT_TOE, RIGHT_TOE)
 ANKLES = (LEFT_ANKLE, RIGHT_ANKLE)
 _TOES_ANKLES = torch.tensor(TOES + ANKLES)
+#: the foot joints that can strike an object (ankles and toes)
+EFFECTOR_FEET = (LEFT_ANKLE, RIGHT_ANKLE, LEFT_TOE, RIGHT_TOE)
+#: the onset term's end effectors: hands first, then feet
+EFFECTORS = torch.tensor(list(HAND_JOINTS) + list(EFFECTOR_FEET))
 #: metres; the metrics' sliding heights (foot.py) differ by this much between ankles and toes
 ANKLE_ABOVE_TOE = 0.04
 
