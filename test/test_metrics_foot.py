@@ -102,3 +102,19 @@ def test_floor_and_sliding_follow_a_global_shift(dz, dx, dy):
     f1 = floor_height(shifted[:, [LEFT_TOE, RIGHT_TOE]])
     assert f1 == pytest.approx(f0 + dz, abs=1e-9)
     assert foot_sliding(shifted, f1) == pytest.approx(foot_sliding(joints, f0), rel=1e-6, abs=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(-0.2, 0.2, allow_nan=False), min_size=1, max_size=90), st.integers(0, 40),
+       st.sampled_from([0.002, 0.005, 0.02]), st.integers(1, 5))
+def test_the_1d_dbscan_labels_equal_sklearns(values, repeats, eps, min_samples):
+    from sklearn.cluster import DBSCAN
+
+    from dechoi_ros.metrics.foot import dbscan_1d
+
+    x = np.asarray(values + values[:repeats])               # some heights twice: exact ties
+    x = x[np.abs(np.abs(x[:, None] - x[None]) - eps).min(axis=1) > 1e-12] if x.size > 1 else x
+    if x.size == 0:                                          # (values exactly eps apart: sklearn's own distance
+        return                                               # rounding decides those, so they are left out)
+    ref = DBSCAN(eps=eps, min_samples=min_samples).fit(x[:, None]).labels_
+    assert np.array_equal(dbscan_1d(x, eps, min_samples), ref)

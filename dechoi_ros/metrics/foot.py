@@ -56,13 +56,64 @@ def floor_height(toe_positions: np.ndarray) -> float:
     else:
         static = np.empty(0)
     if static.size:
-        from sklearn.cluster import DBSCAN  # heavy import, only when clustering
-
-        labels = DBSCAN(eps=DBSCAN_EPS, min_samples=DBSCAN_MIN_SAMPLES).fit(static[:, None]).labels_
+        labels = dbscan_1d(static, DBSCAN_EPS, DBSCAN_MIN_SAMPLES)
         medians = [np.median(static[labels == lab]) for lab in np.unique(labels) if lab >= 0]
         if medians:
             return float(min(medians))
     return float(heights.min())
+
+
+def dbscan_1d(values: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
+    """The labels ``sklearn.cluster.DBSCAN(eps, min_samples).fit(values[:, None]).labels_`` gives, for 1D values.
+
+    Why: the floor estimate runs on every generated window (foot planting, the metrics), and sklearn's general
+    n-dimensional DBSCAN (a neighbour tree, input validation) took milliseconds for a hundred heights. In 1D a
+    sort does it: a core value has at least ``min_samples`` values (itself included) within ``eps``; cores
+    within ``eps`` of each other form one cluster; a non-core value within ``eps`` of a core joins that core's
+    cluster, and one between two clusters joins the cluster sklearn expands first (the one whose first core in
+    input order comes first, as its loop over the samples does). Labels are numbered in that order too;
+    noise is -1. ``test/test_metrics_foot.py`` checks it against sklearn.
+    """
+    x = np.asarray(values, np.float64).reshape(-1)
+    n = x.size
+    labels = np.full(n, -1, np.int64)
+    if n == 0:
+        return labels
+    order = np.argsort(x, kind="stable")
+    xs = x[order]
+    # neighbours within eps (inclusive, as sklearn's radius query): [lo, hi) in sorted order
+    lo = np.searchsorted(xs, xs - eps, side="left")
+    hi = np.searchsorted(xs, xs + eps, side="right")
+    core = (hi - lo) >= min_samples
+    if not core.any():
+        return labels
+    core_pos = np.nonzero(core)[0]
+    # consecutive cores (in sorted order) closer than eps are one cluster; any core between two is consecutive
+    new = np.concatenate([[True], xs[core_pos[1:]] - xs[core_pos[:-1]] > eps])
+    comp_of_core = np.cumsum(new) - 1
+    comps = int(comp_of_core[-1]) + 1
+    seed = np.full(comps, n, np.int64)  # each cluster's first core in input order
+    np.minimum.at(seed, comp_of_core, order[core_pos])
+    rank = np.empty(comps, np.int64)
+    rank[np.argsort(seed, kind="stable")] = np.arange(comps)  # sklearn numbers clusters in that order
+    comp = np.full(n, -1, np.int64)
+    comp[core_pos] = comp_of_core
+    # every value: the nearest core at or before it and at or after it (sorted order), if within eps
+    idx = np.arange(n)
+    prev_core = np.maximum.accumulate(np.where(core, idx, -1))
+    next_core = np.minimum.accumulate(np.where(core, idx, n)[::-1])[::-1]
+    out = np.full(n, -1, np.int64)
+    best = np.full(n, np.iinfo(np.int64).max)
+    for near in (prev_core, next_core):
+        ok = (near >= 0) & (near < n)
+        near_c = np.where(ok, near, 0)
+        ok &= np.abs(xs[near_c] - xs) <= eps
+        cand = np.where(ok, comp[near_c], -1)
+        better = ok & (np.where(cand >= 0, seed[np.maximum(cand, 0)], n) < best)
+        out = np.where(better, cand, out)
+        best = np.where(better, seed[np.maximum(cand, 0)], best)
+    labels[order] = np.where(out >= 0, rank[np.maximum(out, 0)], -1)
+    return labels
 
 
 def foot_sliding(joints: np.ndarray, floor_z: float) -> float:
