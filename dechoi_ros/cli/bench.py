@@ -5,6 +5,8 @@ committed under docs/results/ come from the same code a user runs:
 
 * ``generators``: time one 120-frame interaction (both generators, batch 1) per
   sampler and step count, with quality side by side (``dechoi_ros.experiments.speed``);
+  ``generators --guidance-cost``: ``synthesize()`` guided vs unguided, interleaved in one process, as ratios
+  (``dechoi_ros.experiments.guidance_cost``; docs/results/guidance_cost.md);
 * ``planning``: DynaPlan vs static A* on seeded scenarios (``dechoi plan bench``);
 * ``predictor``: one Social-STGCNN prediction for N counterparts (``dechoi predictor bench``);
 * ``ros``: the live ROS 2 graph through its topics, both launch modes: goal -> joint_trajectory,
@@ -29,6 +31,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     options = list(args.options)
+    if args.target == "generators" and "--guidance-cost" in options:
+        from dechoi_ros.experiments.guidance_cost import main as cost_main
+
+        options.remove("--guidance-cost")
+        return int(cost_main(options) or 0)
     if args.target == "generators":
         from dechoi_ros.experiments.speed import main as speed_main
 

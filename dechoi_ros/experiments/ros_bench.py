@@ -39,9 +39,7 @@ import datetime as _dt
 import json
 import math
 import os
-import platform
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -53,6 +51,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from dechoi_ros.errors import DechoiError
+from dechoi_ros.experiments.machine import machine_info
 from dechoi_ros.ros_tools.bench_client import FRAME, BenchClient, client_on
 from dechoi_ros.ros_tools.graph import MODES, GraphProcess, graph_env, launch_argv, log
 from dechoi_ros.settings import REPO_DIR
@@ -518,42 +517,6 @@ def run_cv_predictor(args, domain_id: int, log_dir: Path) -> dict[str, Any]:
             return {"ready_s": ready_s, "sizes": result, "memory": graph.memory()}
     finally:
         graph.stop()
-
-
-def machine_info() -> dict[str, Any]:
-    cpu = ""
-    try:
-        cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                    if line.startswith("model name")), "")
-    except OSError:
-        pass
-    commit = ""
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO_DIR, capture_output=True,
-                                text=True, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_DIR,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        commit += "+dirty" if dirty else ""
-    except (OSError, subprocess.SubprocessError):
-        pass
-    mem: dict[str, float] = {}
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemTotal:"):
-                mem["total_mib"] = int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    try:
-        import torch
-
-        threads = torch.get_num_threads() if "OMP_NUM_THREADS" not in os.environ else None
-    except ImportError:
-        threads = None
-    return {"nproc": os.cpu_count(), "affinity": len(os.sched_getaffinity(0)), "cpu": cpu,
-            "torch_default_threads": threads, "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
-            "machine": platform.machine(), "python": platform.python_version(), "loadavg_start": os.getloadavg(),
-            "memory_total_mib": mem.get("total_mib"), "commit": commit,
-            "rmw": os.environ.get("RMW_IMPLEMENTATION", "") or "default (rmw_fastrtps_cpp)"}
 
 
 # ---------------------------------------------------------------- report
