@@ -17,6 +17,9 @@ are already above the floor keep their rotation bit for bit.
 """
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from scipy.spatial import ConvexHull, QhullError
@@ -45,15 +48,33 @@ def heading_rotation(rot: np.ndarray) -> np.ndarray:
     return out
 
 
+#: hulls of recent point sets by their bytes' digest: an object's points are the same for every window of it
+_HULLS: OrderedDict[bytes, np.ndarray] = OrderedDict()
+_HULLS_KEPT = 32
+
+
 def _hull(points: np.ndarray) -> np.ndarray:
     """The vertices of the points' convex hull (all the points when there is no 3D hull): every minimum of a
-    linear function over the points, such as the height after a rotation, is reached at one of them."""
+    linear function over the points, such as the height after a rotation, is reached at one of them. Kept for
+    the last few point sets (Qhull took 2-3 ms a call, a tenth of a guided request's foot planting)."""
     if len(points) <= 64:
         return points
+    points = np.ascontiguousarray(points)
+    digest = hashlib.blake2b(f"{points.dtype.str}{points.shape}".encode(), digest_size=16)
+    digest.update(points.tobytes())
+    key = digest.digest()
+    if key in _HULLS:
+        _HULLS.move_to_end(key)
+        return _HULLS[key]
     try:
-        return points[ConvexHull(points).vertices]
+        hull = points[ConvexHull(points).vertices]
     except (QhullError, ValueError):  # flat or degenerate point sets
-        return points
+        hull = points
+    hull.setflags(write=False)
+    _HULLS[key] = hull
+    while len(_HULLS) > _HULLS_KEPT:
+        _HULLS.popitem(last=False)
+    return hull
 
 
 def _heights(rot: np.ndarray, points_t: np.ndarray) -> np.ndarray:
