@@ -158,6 +158,13 @@ def test_max_steps_only_bounds_a_run(tmp_path, inputs, trains):
     with pytest.raises(DechoiError, match="holds a run at step 3, past this recipe's 2 steps") as err:
         _run(_opts(tmp_path, inputs, "table5", rows=["cross"], steps=2, evaluate=False), inputs)
     assert "\n" not in str(err.value) and trains == ["cross", "cross"]
+    # a run trained elsewhere with the same options and copied in says so in the notes
+    payload = torch.load(ema, weights_only=True)
+    payload["meta"]["train_config"]["out_dir"] = str(tmp_path / "elsewhere" / "ag_finetune")
+    torch.save(payload, ema)
+    opts = _opts(tmp_path, inputs, "table5", rows=["cross"], steps=3)
+    rec = next(r for r in unique_recipes(table_rows(opts)) if r.name == "cross")
+    assert training_summary(rec, opts)["trained_in"].endswith("elsewhere/ag_finetune")
 
 
 def test_adversarial_rows_show_their_own_d_accuracy(tmp_path, inputs, trains):

@@ -425,6 +425,9 @@ def training_summary(rec: Recipe, opts: AblationOptions) -> dict[str, Any] | Non
                            "describe": rec.describe(), "step": int(meta.get("step", 0)),
                            "wall_s": float(meta.get("wall_s", 0.0)),
                            "train_windows": meta.get("data", {}).get("train_windows")}
+    trained_in = meta.get("train_config", {}).get("out_dir")
+    if trained_in and Path(trained_in).name != rec.name:
+        out["trained_in"] = repo_relative(trained_in)  # a run trained elsewhere with the same options, copied here
     final = [h for h in meta.get("history", []) if h.get("final")]
     if final and "val_loss" in final[-1]:
         out["val_loss"] = float(final[-1]["val_loss"])
@@ -754,6 +757,8 @@ def _training_note(row: Row, summaries: dict[str, dict | None]) -> str:
             continue
         text = (f"{s['kind'].upper()} run {s['folder']} step {s['step']}/{rec.steps}, {s['wall_s'] / 60:.1f} min "
                 f"training, final val loss {_fmt(s.get('val_loss'))}")
+        if s.get("trained_in"):
+            text += f" (trained as {s['trained_in']} with the same options, then copied here)"
         init = s.get("init")
         if init:
             text += (f", init {init['from']}: {init['loaded']} tensors loaded, {init['missing']} fresh (missing), "
@@ -921,8 +926,8 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
 
 def _disc_note(rows: list[Row], discs: dict[str, dict | None], missing: list[str]) -> str:
     first = next((d for d in discs.values() if d), None)
-    where = (f"{first['disc']['windows']} held-out test windows ({first['key']['data']})" if first else
-             f"{DISC_WINDOWS} held-out test windows")
+    where = (f"{first['disc']['windows']} held-out test windows ({first['key']['data']}; a seeded subset only "
+             f"when the split has more)" if first else f"{DISC_WINDOWS} held-out test windows")
     text = (f"D acc / D AUC: each adversarial row's own discriminator (its run's disc.pt, the state at the end of "
             f"training) on {where}: the first window of each test sequence (other subjects than training), real vs "
             f"that row's AG's sampled windows (sampler {SCORE_SAMPLER} {SCORE_STEPS} steps, seed {SCORE_SEEDS[0]}, "
