@@ -237,15 +237,17 @@ def test_the_hook_takes_autograd_for_terms_the_closed_form_lacks_and_gives_the_s
     assert not closed_form.supports(GuidanceConfig(moving_contact=1.0))
 
 
-def test_a_hook_reused_on_another_object_path_derives_its_pose_again():
+def test_a_hook_reused_on_another_start_frame_or_object_rotation_derives_them_again():
     ag, feats, offsets, points = _kick_and_lift()
     x0 = normalize(feats, ag.feat_lo, ag.feat_hi)
-    moved = feats.clone()
-    moved[..., OBJ_POS] += torch.tensor([0.05, -0.04, 0.0])
-    x1 = normalize(moved, ag.feat_lo, ag.feat_hi)
-    hook = make_guidance_hook(ag, config=GuidanceConfig(), rest_offsets=offsets, object_points_centred=points)
-    hook.refine(x0)
-    reused = hook.refine(x1)
-    fresh = make_guidance_hook(ag, config=GuidanceConfig(), rest_offsets=offsets,
-                               object_points_centred=points).refine(x1)
-    assert torch.equal(reused, fresh)
+    turned = feats.clone()
+    turned[:, 5:, OBJ_ROT] = torch.tensor([0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # the AG's own channels
+    moved = turned.clone()
+    moved[:, 0, JOINT_POS] += 0.03                                                           # another start frame
+    for other in (turned, moved):
+        x1 = normalize(other, ag.feat_lo, ag.feat_hi)
+        hook = make_guidance_hook(ag, config=GuidanceConfig(), object_points_centred=points)  # offsets from frame 0
+        hook.refine(x0)
+        reused = hook.refine(x1)
+        fresh = make_guidance_hook(ag, config=GuidanceConfig(), object_points_centred=points).refine(x1)
+        assert torch.equal(reused, fresh)

@@ -197,3 +197,15 @@ def test_moving_contact_pulls_the_closer_hand_only_while_the_object_moves(window
     (_, ch_b), (_, ch_a) = _hand_distance(ag, x0, offsets, points), _hand_distance(ag, out, offsets, points)
     assert (ch_a[:, 1:14] < 0.1).all(), ch_a[:, 1:14].max()       # moving: pulled in from 30 cm
     assert torch.allclose(ch_a[:, 16:], ch_b[:, 16:], atol=1e-6)  # static: left alone
+
+
+def test_the_schedules_last_step_is_guided_whatever_the_threshold():
+    """max_timestep 300 guides dpm-10's last 3 steps; a sampler whose last step is above it (ddim-2: 999, 499) still
+    gets that last step guided and its paths projected, so no sampler delivers unguided output."""
+    from dechoi_ros.diffusion.schedule import make_sampler
+    from dechoi_ros.guidance.config import guided_step
+
+    assert [int(t) for t in make_sampler("dpm", 10).timesteps if guided_step(int(t), 300, 99)] == [299, 199, 99]
+    assert [int(t) for t in make_sampler("ddim", 2).timesteps] == [999, 499]
+    assert not guided_step(999, 300, 499) and guided_step(499, 300, 499)
+    assert not guided_step(499, 300, None)  # a hook never told its schedule keeps the plain threshold

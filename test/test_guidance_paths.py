@@ -283,3 +283,23 @@ def test_make_hooks_rests_a_tall_object_on_its_real_bottom_not_the_bps_estimate(
     estimate = -float(bps_points(bps)[0, :, 2].min())
     guessed, _ = make_hooks(pipe, bps, start, GuidanceConfig())  # without the points: the BPS estimate
     assert (guessed.project(paths)[0, :, 2] >= min(estimate, 0.7) - 1e-6).all()
+
+
+def test_the_projection_skips_steps_above_its_timestep_but_still_follows_a_track():
+    from dechoi_ros.guidance.paths import FollowTrackHook
+
+    tg = _tg()
+    obj, root = _lifted_paths()
+    paths = torch.cat([obj, root], -1)
+    track = torch.stack([torch.linspace(2.0, 3.0, T), torch.zeros(T)], -1)[None]
+    points, start = _box_points(), obj[:, 0]
+    x0 = _normalize(tg, paths)
+    early, late = torch.tensor([899]), torch.tensor([299])
+    plain = RestUntilReachedHook(tg, points, start, 0.55, max_timestep=300)
+    assert torch.equal(plain(x0, None, early), x0)                              # an early step: left as it is
+    torch.testing.assert_close(plain(x0, None, late), RestUntilReachedHook(tg, points, start, 0.55)(x0))
+    tracked = RestUntilReachedHook(tg, points, start, 0.55, track, torch.tensor([True]), max_timestep=300)
+    torch.testing.assert_close(tracked(x0, None, early), FollowTrackHook(tg, points, start, track)(x0))
+    assert GuidanceConfig().path_max_timestep == 300 and GuidanceConfig().max_timestep == 300
+    with pytest.raises(DechoiError, match="path_max_timestep"):
+        GuidanceConfig(path_max_timestep=1001)

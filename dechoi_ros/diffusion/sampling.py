@@ -4,7 +4,9 @@ At every step the model's x0 estimate gets the conditioned entries replaced by
 their clean values (inpainting-style), an optional hook may adjust it (e.g.
 reconstruction guidance), and ``scheduler.step`` computes the next sample. The
 final sample gets the conditioned entries replaced once more, so they are exact.
-The hook therefore never sees the network's own values on the conditioned entries;
+A hook with a ``begin(timesteps)`` method is told the schedule before the first step (the guidance uses it to
+know which step is the last, whatever the sampler). The hook therefore never sees the network's own values on the
+conditioned entries;
 ``model``'s return value is that raw estimate (``Generator.sample(raw_x0=...)``
 captures it there, for the condition-matching metrics).
 """
@@ -34,6 +36,9 @@ def sample(model: X0Model, scheduler, shape: tuple[int, ...], cond: torch.Tensor
     """
     x = torch.randn(shape, generator=generator, device=device) * scheduler.init_noise_sigma
     timesteps = scheduler.timesteps
+    begin = getattr(x0_hook, "begin", None)
+    if begin is not None:
+        begin(timesteps)
     if progress:
         from tqdm import tqdm
         timesteps = tqdm(timesteps, desc="sampling", leave=False)

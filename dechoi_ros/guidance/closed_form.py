@@ -46,7 +46,8 @@ def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 
 class _Rotations:
-    """Gram-Schmidt of the 6D channels, keeping what its backward pass needs."""
+    """Gram-Schmidt of the 6D channels as its three columns x, y, z (never stacked into matrices: a bone is
+    ``x o_0 + y o_1 + z o_2``), keeping what its backward pass needs."""
 
     def __init__(self, metric: torch.Tensor) -> None:
         d6 = metric[..., JOINT_ROT6D].reshape(*metric.shape[:-1], NUM_ROT_JOINTS, 6)
@@ -55,12 +56,10 @@ class _Rotations:
         self.y_raw = self.b - _dot(self.x, self.b) * self.x
         self.y, self.ny = _unit(self.y_raw)
         self.z = torch.linalg.cross(self.x, self.y, dim=-1)
-        self.matrix = torch.stack((self.x, self.y, self.z), dim=-1)  # (..., 22, 3, 3), columns x, y, z
 
-    def backward(self, grad_matrix: torch.Tensor) -> torch.Tensor:
-        """dL/d(6D channels) (..., 22, 6) from dL/dR (..., 22, 3, 3)."""
+    def backward(self, gx: torch.Tensor, gy: torch.Tensor, gz: torch.Tensor) -> torch.Tensor:
+        """dL/d(6D channels) (..., 22, 6) from dL/d of the columns x, y, z (each (..., 22, 3))."""
         x, y = self.x, self.y
-        gx, gy, gz = grad_matrix[..., 0], grad_matrix[..., 1], grad_matrix[..., 2]
         gx = gx + torch.linalg.cross(y, gz, dim=-1)          # z = x cross y
         gy = gy + torch.linalg.cross(gz, x, dim=-1)
         g_yraw = (gy - y * _dot(y, gy)) / self.ny            # y = y_raw / |y_raw|
@@ -68,6 +67,27 @@ class _Rotations:
         gx = gx - _dot(x, self.b) * g_yraw - _dot(x, g_yraw) * self.b
         g_a = (gx - x * _dot(x, gx)) / self.na               # x = a / |a|
         return torch.cat((g_a, g_b), dim=-1)
+
+
+class _Bones:
+    """Each bone's rest offset, one coordinate at a time, broadcast to (B, T, 23, 3) once per window size: the bone
+    is then ``x_p o_0 + y_p o_1 + z_p o_2`` in same-shape products (a broadcast over a last axis of 3 is the slow
+    path of torch's elementwise kernels)."""
+
+    def __init__(self, offsets: torch.Tensor, frames: int, dtype: torch.dtype) -> None:
+        off = offsets[:, None, 1:, :].to(dtype)                                         # (B, 1, 23, 3)
+        shape = (off.shape[0], frames, off.shape[2], 3)
+        self.coords = [off[..., k:k + 1].expand(shape).contiguous() for k in range(3)]
+
+
+def _bone_columns(hook, offsets: torch.Tensor, metric: torch.Tensor) -> _Bones:
+    """The hook's :class:`_Bones` for these very ``offsets`` (the tensor object, held, so never a reused address)
+    and window size."""
+    cached = getattr(hook, "_closed_form_bones", None)
+    if cached is None or cached[0] is not offsets or cached[1] != (metric.shape[1], metric.dtype):
+        cached = (offsets, (metric.shape[1], metric.dtype), _Bones(offsets, metric.shape[1], metric.dtype))
+        hook._closed_form_bones = cached
+    return cached[2]
 
 
 def loss_and_grad(hook, metric: torch.Tensor, offsets: torch.Tensor, pose: tuple[torch.Tensor, torch.Tensor],
@@ -80,9 +100,10 @@ def loss_and_grad(hook, metric: torch.Tensor, offsets: torch.Tensor, pose: tuple
     cfg = hook.config
     parts: dict[str, torch.Tensor] = {}
     rot = _Rotations(metric)
-    bone_rot = rot.matrix.index_select(-3, _BONE_PARENTS.to(metric.device))          # (B, T, 23, 3, 3)
-    off = offsets[:, None, 1:, :].to(metric.dtype)                                     # (B, 1, 23, 3)
-    bones = (bone_rot @ off[..., None])[..., 0]                                        # (B, T, 23, 3)
+    parents = _BONE_PARENTS.to(metric.device)
+    o0, o1, o2 = _bone_columns(hook, offsets, metric).coords
+    bones = (rot.x.index_select(-2, parents) * o0 + rot.y.index_select(-2, parents) * o1
+             + rot.z.index_select(-2, parents) * o2)                                   # (B, T, 23, 3): R_p o
     ancestors = _ANCESTORS.to(metric)
     root = metric[..., ROOT_POS]
     fk = root[..., None, :] + _joint_matmul(ancestors, bones)                          # (B, T, 24, 3)
@@ -159,9 +180,8 @@ def loss_and_grad(hook, metric: torch.Tensor, offsets: torch.Tensor, pose: tuple
     # back through FK: fk = root + A bones, bones = R_parent offsets, R = Gram-Schmidt(6D)
     grad = torch.zeros_like(metric)
     g_bones = _joint_matmul(ancestors.transpose(0, 1), g_fk)                            # (B, T, 23, 3)
-    g_bone_rot = g_bones[..., :, None] * off[..., None, :]                              # (B, T, 23, 3, 3)
-    g_rot = torch.zeros_like(rot.matrix).index_add_(-3, _BONE_PARENTS.to(metric.device), g_bone_rot)
-    grad[..., JOINT_ROT6D] = rot.backward(g_rot).reshape(*metric.shape[:-1], NUM_ROT_JOINTS * 6)
+    g_cols = [torch.zeros_like(rot.x).index_add_(-2, parents, g_bones * o) for o in (o0, o1, o2)]
+    grad[..., JOINT_ROT6D] = rot.backward(*g_cols).reshape(*metric.shape[:-1], NUM_ROT_JOINTS * 6)
     grad[..., JOINT_POS] = g_joints.reshape(*metric.shape[:-1], NUM_JOINTS * 3)
     grad[..., ROOT_POS] += g_fk.sum(-2)
     floats = {n: float(v) for n, v in parts.items()} if want_parts else None

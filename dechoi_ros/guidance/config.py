@@ -49,8 +49,15 @@ class GuidanceConfig:
     #: the step on the 6D rotation channels is step_size times this (the FK hands and feet move
     #: through the rotations with lever arms well under a metre, so they need a larger step)
     rotation_step_scale: float = 1.5
-    iterations: int = 5
-    max_timestep: int = 1000
+    #: the AG refinement runs on the sampler steps whose timestep is at most ``max_timestep`` (of 1000), with
+    #: ``iterations`` gradient steps each: 7 on the last 3 of dpm-10's steps (21 gradient evaluations) gave Table 1's
+    #: first 64 windows contact F1 0.789 / FS 0.091 / P_hand 0.080 against 0.792 / 0.093 / 0.088 for 5 on all 10
+    #: (50 evaluations) at 1.3x instead of 2x the unguided cost (issue 21; docs/results/guidance_cost.md)
+    iterations: int = 7
+    max_timestep: int = 300
+    #: the TG projection acts on the sampler steps whose timestep is at most this (the last step is always one of
+    #: them, so the delivered paths are always projected); on the last 3 of 10 it gave the same table as on all
+    path_max_timestep: int = 300
     #: hands closer than this to the object are pulled onto it (soft gate, m)
     contact_gate: float = 0.2
     #: width of the sigmoid gate (m)
@@ -86,8 +93,10 @@ class GuidanceConfig:
             raise DechoiError(f"guidance onset_rest_frames must be an integer in 0..60, got {self.onset_rest_frames!r}")
         if int(self.iterations) != self.iterations or not 0 <= self.iterations <= MAX_ITERATIONS:
             raise DechoiError(f"guidance iterations must be an integer in 0..{MAX_ITERATIONS}, got {self.iterations!r}")
-        if int(self.max_timestep) != self.max_timestep or not 0 <= self.max_timestep <= 1000:
-            raise DechoiError(f"guidance max_timestep must be an integer in 0..1000, got {self.max_timestep!r}")
+        for name in ("max_timestep", "path_max_timestep"):
+            value = getattr(self, name)
+            if int(value) != value or not 0 <= value <= 1000:
+                raise DechoiError(f"guidance {name} must be an integer in 0..1000, got {value!r}")
         if not 0 <= self.smooth_frames <= MAX_SMOOTH_FRAMES:
             raise DechoiError(f"guidance smooth_frames must be in 0..{MAX_SMOOTH_FRAMES} frames, got {self.smooth_frames!r}")
         if self.contact_target >= self.contact_gate:
@@ -123,3 +132,10 @@ DEFAULT_ENABLED = True
 #: The configuration used when guidance is switched on without settings (chosen by measurement,
 #: docs/results/guidance.md).
 DEFAULT_GUIDANCE = GuidanceConfig()
+
+
+def guided_step(t, max_timestep: int, last_timestep: int | None) -> bool:
+    """Whether a sampler step at timestep ``t`` (a (B,) tensor or an int) is guided: at most ``max_timestep``, or
+    the schedule's last step."""
+    step = int(t.max()) if hasattr(t, "max") else int(t)
+    return step <= max_timestep or (last_timestep is not None and step <= last_timestep)

@@ -17,20 +17,17 @@ from typing import Any
 import torch
 
 from dechoi_ros.body.skeleton import HAND_JOINTS, NUM_JOINTS
-from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D, OBJ_POS, OBJ_ROT
+from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.guidance import closed_form
-from dechoi_ros.guidance.config import DEFAULT_GUIDANCE, GuidanceConfig
+from dechoi_ros.guidance.config import DEFAULT_GUIDANCE, GuidanceConfig, guided_step
 from dechoi_ros.guidance.terms import (EFFECTOR_FEET, EFFECTORS, bps_points, consistency_loss, contact_loss,
                                        fk_positions, floor_loss, frame_selection, moving_contact_loss,
                                        nearest_points, object_pose, onset_frames, onset_loss_at,
                                        rest_offsets_from_frame, sliding_loss, smooth_along_time, to_object_frame,
                                        upper_body_channels)
 
-#: the object's channels (centroid and rotation): conditions of the AG, the same at every sampler step
-OBJ_CHANNELS = slice(OBJ_POS.start, OBJ_ROT.stop)
-
-__all__ = ["EFFECTOR_FEET", "GuidanceHook", "make_guidance_hook", "make_hooks"]
+__all__ = ["EFFECTOR_FEET", "GuidanceHook", "guided_step", "make_guidance_hook", "make_hooks"]
 
 
 
@@ -56,7 +53,9 @@ class GuidanceHook:
         #: True: every gradient by autograd (the reference the closed form is tested against); False: the closed
         #: form (:mod:`dechoi_ros.guidance.closed_form`) wherever it covers the config's terms
         self.use_autograd = False
-        #: (conditioned entries, what refine derives from them alone): see :meth:`_fixed_inputs`
+        #: the sampler schedule's last timestep (:meth:`begin`), always guided; None: not told
+        self.last_timestep: int | None = None
+        #: (the conditioned start frame, the rest offsets derived from it): see :meth:`_fixed_inputs`
         self._fixed: tuple | None = None
 
     def terms(self, metric: torch.Tensor, offsets: torch.Tensor, pose: tuple[torch.Tensor, torch.Tensor],
@@ -127,20 +126,22 @@ class GuidanceHook:
                                                             tuple | None]:
         """``(rest offsets, object pose, impact frames)`` of metric x0 (B, T, 216), under no_grad.
 
-        All three depend only on conditioned entries (the object path and the start frame), which are the same at
-        every sampler step, so they are computed at the first call and reused while those entries are unchanged
-        (the pose's SO(3) projection was a quarter of a refinement's cost).
+        The rest offsets depend on the conditioned start frame alone, the same at every sampler step, so they are
+        derived at the first call and kept while that frame is unchanged. The pose is not: the object's rotation
+        channels are the AG's own (only its centroid path is given), so the pose and the impact frames' rotations
+        are found again at every call.
         """
-        key = (metric[..., OBJ_CHANNELS], metric[:, 0])
+        frame0 = metric[:, 0]
         cached = self._fixed
-        if cached is not None and all(a.shape == b.shape and torch.equal(a, b) for a, b in zip(cached[0], key)):
-            return cached[1]
-        offsets = self.rest_offsets if self.rest_offsets is not None else rest_offsets_from_frame(metric[:, 0])
-        offsets = offsets.to(metric)
+        if cached is not None and cached[0].shape == frame0.shape and torch.equal(cached[0], frame0):
+            offsets = cached[1]
+        else:
+            offsets = self.rest_offsets if self.rest_offsets is not None else rest_offsets_from_frame(frame0)
+            offsets = offsets.to(metric)
+            self._fixed = (frame0.clone(), offsets)
         pose = object_pose(metric)
         onset = self.onset_selection(pose) if self.config.onset_contact > 0 else None
-        self._fixed = ((key[0].clone(), key[1].clone()), (offsets, pose, onset))
-        return self._fixed[1]
+        return offsets, pose, onset
 
     def refine(self, x0: torch.Tensor) -> torch.Tensor:
         """``config.iterations`` gradient steps on normalised x0 (B, T, 216); conditioned entries kept.
@@ -190,13 +191,19 @@ class GuidanceHook:
                 metric = metric - step * grad
         return torch.where(free.bool(), ag.normalize(metric.detach()), x0)
 
+    def begin(self, timesteps) -> None:
+        """The sampler's schedule (called by :func:`~dechoi_ros.diffusion.sampling.sample` before its first step):
+        its last step is always guided, so a sampler of few steps (ddim-2: 999, 499) is never left unguided."""
+        self.last_timestep = int(torch.as_tensor(timesteps).min()) if len(timesteps) else None
+
     def __call__(self, x0: torch.Tensor, x_t: torch.Tensor | None = None,
                  t: torch.Tensor | None = None) -> torch.Tensor:
-        """The guided x0; unchanged when the config is inactive or ``t`` is above ``max_timestep``."""
+        """The guided x0; unchanged when the config is inactive or ``t`` is above ``max_timestep`` (the
+        schedule's last step excepted, see :meth:`begin`)."""
         cfg = self.config
         if not cfg.active:
             return x0
-        if t is not None and int(torch.as_tensor(t).max()) > cfg.max_timestep:
+        if t is not None and not guided_step(t, cfg.max_timestep, self.last_timestep):
             return x0
         return self.refine(x0)
 
@@ -246,7 +253,8 @@ def make_hooks(pipe, bps: torch.Tensor, start_normalized: torch.Tensor, config: 
 
         start = pipe.denormalize(torch.as_tensor(start_normalized))[..., OBJ_POS].reshape(-1, 3)
         if config is not None and config.rest_reach > 0:
-            tg_hook = make_path_hook(pipe.tg, bps, start, config.rest_reach, track, track_valid, object_points)
+            tg_hook = make_path_hook(pipe.tg, bps, start, config.rest_reach, track, track_valid, object_points,
+                                     max_timestep=config.path_max_timestep)
         else:  # no guidance: the plan is still followed (a long sequence's windows)
             tg_hook = make_track_hook(pipe.tg, bps, start, track, track_valid, object_points)
     return tg_hook, (None if config is None else make_guidance_hook(pipe.ag, bps, config, rest_offsets))

@@ -32,6 +32,7 @@ from __future__ import annotations
 import torch
 
 from dechoi_ros.errors import DechoiError
+from dechoi_ros.guidance.config import guided_step
 
 #: m: a goal this close to the start height means the object ends where it rests (put back down)
 LEVEL_TOLERANCE = 0.02
@@ -82,7 +83,10 @@ class RestUntilReachedHook:
     """``hook(x0, x_t, t) -> x0`` for the TG (``TrajectoryGenerator.sample(x0_hook=...)``), batched over B."""
 
     def __init__(self, tg, points_centred: torch.Tensor, start_centroid: torch.Tensor, reach: float,
-                 track: torch.Tensor | None = None, track_valid: torch.Tensor | None = None) -> None:
+                 track: torch.Tensor | None = None, track_valid: torch.Tensor | None = None,
+                 max_timestep: int = 1000) -> None:
+        self.max_timestep = int(max_timestep)
+        self.last_timestep: int | None = None  # the sampler schedule's last timestep (begin), always projected
         if reach <= 0:
             raise DechoiError(f"rest_reach must be > 0 to project paths, got {reach!r}")
         self.tg = tg
@@ -101,6 +105,16 @@ class RestUntilReachedHook:
                                 else torch.as_tensor(track_valid, dtype=torch.bool).reshape(-1))
         idx = tg.channel_index
         self.lo, self.hi = tg.feat_lo[idx], tg.feat_hi[idx]
+
+    def _follow(self, x0: torch.Tensor) -> torch.Tensor:
+        """Normalised x0 with only the track pulled in (:func:`track_projection`), for the steps not projected."""
+        lo, hi = self.lo.to(x0), self.hi.to(x0)
+        metric = (x0 + 1.0) * 0.5 * (hi - lo) + lo
+        if self.track.shape[1] != metric.shape[1]:
+            return x0
+        rest_z = torch.minimum(-self.points[..., 2].amin(dim=1), self.start[:, 2]).to(x0)
+        obj, root = track_projection(metric[..., :3], metric[..., 3:], self.track, self.track_valid, rest_z)
+        return (torch.cat([obj, root], dim=-1) - lo) / (hi - lo) * 2.0 - 1.0
 
     def project(self, paths: torch.Tensor) -> torch.Tensor:
         """Metric paths (B, T, 6: object centroid, root) -> the same with the object at rest until reached."""
@@ -132,8 +146,17 @@ class RestUntilReachedHook:
             obj, root = track_projection(obj, root, self.track, self.track_valid, torch.minimum(lowest, start_z))
         return torch.cat([obj, root], dim=-1)
 
+    def begin(self, timesteps) -> None:
+        """The sampler's schedule (see :meth:`GuidanceHook.begin`): its last step is always projected, so the
+        delivered paths are, whatever the sampler."""
+        self.last_timestep = int(torch.as_tensor(timesteps).min()) if len(timesteps) else None
+
     def __call__(self, x0: torch.Tensor, x_t: torch.Tensor | None = None,
                  t: torch.Tensor | None = None) -> torch.Tensor:
+        if t is not None and not guided_step(t, self.max_timestep, self.last_timestep):
+            if self.track is None:
+                return x0
+            return self._follow(x0)  # a plan is still followed at every step (the track costs little)
         lo, hi = self.lo.to(x0), self.hi.to(x0)
         metric = (x0 + 1.0) * 0.5 * (hi - lo) + lo
         out = self.project(metric)
@@ -190,9 +213,9 @@ def make_track_hook(tg, bps: torch.Tensor, start_centroid_metres: torch.Tensor, 
 
 def make_path_hook(tg, bps: torch.Tensor, start_centroid_metres: torch.Tensor, reach: float,
                    track: torch.Tensor | None = None, track_valid: torch.Tensor | None = None,
-                   object_points=None) -> RestUntilReachedHook:
+                   object_points=None, max_timestep: int = 1000) -> RestUntilReachedHook:
     """The TG projection for one batch: ``bps`` (B, 1024, 3) of the objects, their start centroids (B, 3);
     ``track`` (B, T, 2, canonical xy) with ``track_valid`` (B,) for the windows that follow a plan;
     ``object_points`` (B, P, 3) the real surface points, when known (:func:`surface_points`)."""
     return RestUntilReachedHook(tg, surface_points(bps, object_points), start_centroid_metres, reach, track,
-                                track_valid)
+                                track_valid, max_timestep)
