@@ -78,12 +78,20 @@ def _rest_fk(global_rot: np.ndarray, pelvis: np.ndarray, rest_offsets: np.ndarra
     return pos
 
 
-def interaction_to_messages(item: Interaction, frame_id: str, stamp: Time | float | None = None) -> InteractionMessages:
-    """The joint/body trajectories and the two paths of ``item`` (module docstring)."""
+def joint_trajectory_of(item: Interaction, frame_id: str, stamp: Time | float | None = None) -> JointTrajectory:
+    """The ``joint_trajectory`` of ``item`` (module docstring): the message a consumer waits for first, so a node
+    can publish it before it builds the rest."""
     fps = positive_scalar(item.fps, "Interaction.fps")
     t = item.num_frames
     aa = np.concatenate([item.root_orient[:, None], item.pose_body.reshape(t, NUM_ROT_JOINTS - 1, 3)], axis=1)
-    joint_trajectory = axis_angles_to_joint_trajectory(aa, fps, frame_id, stamp)
+    return axis_angles_to_joint_trajectory(aa, fps, frame_id, stamp)
+
+
+def body_trajectory_of(item: Interaction, frame_id: str, stamp: Time | float | None = None) -> MultiDOFJointTrajectory:
+    """The ``body_trajectory`` of ``item`` (module docstring)."""
+    fps = positive_scalar(item.fps, "Interaction.fps")
+    t = item.num_frames
+    aa = np.concatenate([item.root_orient[:, None], item.pose_body.reshape(t, NUM_ROT_JOINTS - 1, 3)], axis=1)
     rots = global_rotations(aa)
     obj_rot = finite_array(item.obj_rot, "Interaction.obj_rot")
     transforms = np.empty((len(BODY_TRAJECTORY_NAMES), t, 7))
@@ -93,7 +101,14 @@ def interaction_to_messages(item: Interaction, frame_id: str, stamp: Time | floa
     if t:
         quats = Rotation.from_matrix(rots.reshape(-1, 3, 3)).as_quat().reshape(t, NUM_JOINTS, 4)
         transforms[1:, :, 3:] = quats.transpose(1, 0, 2)
-    body_trajectory = array_to_multidof(transforms, list(BODY_TRAJECTORY_NAMES), 1.0 / fps, frame_id, stamp)
+    return array_to_multidof(transforms, list(BODY_TRAJECTORY_NAMES), 1.0 / fps, frame_id, stamp)
+
+
+def interaction_to_messages(item: Interaction, frame_id: str, stamp: Time | float | None = None) -> InteractionMessages:
+    """The joint/body trajectories and the two paths of ``item`` (module docstring)."""
+    fps = positive_scalar(item.fps, "Interaction.fps")
+    joint_trajectory = joint_trajectory_of(item, frame_id, stamp)
+    body_trajectory = body_trajectory_of(item, frame_id, stamp)
     human_path = array_to_path(item.joints[:, 0], frame_id, stamp, dt=1.0 / fps)
     object_path = array_to_path(item.object_centroids(), frame_id, stamp, dt=1.0 / fps)
     return InteractionMessages(joint_trajectory, body_trajectory, human_path, object_path)

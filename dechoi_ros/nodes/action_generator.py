@@ -33,7 +33,7 @@ from dechoi_ros.nodes.long_sequence import MotionChain
 from dechoi_ros.nodes.models import text_features
 from dechoi_ros.nodes.worker import NewestWinsWorker
 from dechoi_ros.nodes.params import ParamSpec
-from msg_adapters.interaction import interaction_to_messages
+from msg_adapters.interaction import body_trajectory_of, joint_trajectory_of
 from msg_adapters.joints import axis_angles_to_joint_state
 from msg_adapters.markers import interaction_markers, object_marker, skeleton_marker
 from msg_adapters.path import path_positions, path_times
@@ -160,9 +160,10 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
         super().close()
 
     def publish_motion(self, item, header, stream_from: int = 0) -> None:
-        msgs = interaction_to_messages(item, header.frame_id, header.stamp)
-        self.joint_trajectory_pub.publish(msgs.joint_trajectory)
-        self.body_trajectory_pub.publish(msgs.body_trajectory)
+        # joint_trajectory first: it is what a consumer (the retargeter, a controller) waits for; the body
+        # trajectory takes ten times as long to build (issue 21) and the paths are the TG's, not published here
+        self.joint_trajectory_pub.publish(joint_trajectory_of(item, header.frame_id, header.stamp))
+        self.body_trajectory_pub.publish(body_trajectory_of(item, header.frame_id, header.stamp))
         if self.params.publish_markers:
             self.markers_pub.publish(interaction_markers(item, header.frame_id, header.stamp))
         if self.params.stream_joint_states:
