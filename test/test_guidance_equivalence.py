@@ -11,7 +11,7 @@ from dechoi_ros.body.rotations import rot6d_to_matrix
 from dechoi_ros.body.skeleton import HAND_JOINTS, NUM_JOINTS, PARENTS
 from dechoi_ros.data.features import nearest_rotation
 from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D, OBJ_POS, OBJ_ROT, ROOT_POS
-from dechoi_ros.guidance import GuidanceConfig, closed_form, make_guidance_hook
+from dechoi_ros.guidance import GuidanceConfig, closed_form, kernel, make_guidance_hook
 from dechoi_ros.guidance.hook import EFFECTOR_FEET
 from dechoi_ros.guidance.object_floor import ground_object, heading_rotation
 from dechoi_ros.guidance.terms import (consistency_loss, contact_loss, fk_positions, floor_loss, frame_selection,
@@ -203,7 +203,8 @@ def _autograd_terms(hook, metric, offsets, pose, nearest, onset):
     dict(contact=0.0, onset_contact=0.0, floor=0.0),
     dict(contact=0.0, onset_contact=0.0, consistency=0.0, ankle_min_height=0.3, toe_min_height=0.2),
 ])
-def test_the_closed_form_gradient_equals_autograd_term_by_term(weights):
+@pytest.mark.parametrize("impl", ["closed_form", "kernel"])
+def test_the_closed_form_gradient_equals_autograd_term_by_term(weights, impl):
     ag, feats, offsets, points = _kick_and_lift()
     g = torch.Generator().manual_seed(11)
     feats = feats.clone()
@@ -213,13 +214,29 @@ def test_the_closed_form_gradient_equals_autograd_term_by_term(weights):
     pose = object_pose(feats)
     onset = hook.onset_selection(pose)
     ref, ref_parts, ref_near = _autograd_terms(hook, feats, offsets, pose, None, onset)
-    grad, parts, near = closed_form.loss_and_grad(hook, feats, offsets, pose, None, onset, want_parts=True)
+    fn = closed_form.loss_and_grad if impl == "closed_form" else kernel.loss_and_grad
+    grad, parts, near = fn(hook, feats, offsets, pose, None, onset, want_parts=True)
     assert ref.abs().max() > 1e-3                                         # the terms pull on these windows
-    assert (near is None and ref_near is None) or torch.equal(near, ref_near)
+    assert (near is None and ref_near is None) or torch.equal(near, ref_near)   # the same nearest points
     assert parts.keys() == ref_parts.keys()
     for name, value in ref_parts.items():
         assert parts[name] == pytest.approx(value, rel=1e-5, abs=1e-9), name
     assert torch.allclose(grad, ref, rtol=1e-4, atol=1e-5 * float(ref.abs().max()))
+
+
+def test_the_kernel_gives_the_closed_forms_gradient_over_several_iterations_and_a_batch():
+    ag, feats, offsets, points = _kick_and_lift()
+    hook = make_guidance_hook(ag, config=GuidanceConfig(), rest_offsets=offsets, object_points_centred=points)
+    pose = object_pose(feats)
+    onset = hook.onset_selection(pose)
+    a = b = feats
+    near_a = near_b = None
+    for _ in range(4):                                                    # the hook's loop: nearest points kept
+        ga, _, near_a = closed_form.loss_and_grad(hook, a, offsets, pose, near_a, onset)
+        gb, _, near_b = kernel.loss_and_grad(hook, b, offsets, pose, near_b, onset)
+        assert torch.allclose(ga, gb, rtol=1e-4, atol=1e-5 * float(ga.abs().max()))
+        a, b = a - 0.1 * ga, b - 0.1 * gb
+    assert kernel.supported(feats) and not kernel.supported(feats.to(torch.float16))
 
 
 def test_the_hook_takes_autograd_for_terms_the_closed_form_lacks_and_gives_the_same_with_either():

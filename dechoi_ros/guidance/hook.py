@@ -19,7 +19,7 @@ import torch
 from dechoi_ros.body.skeleton import HAND_JOINTS, NUM_JOINTS
 from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.guidance import closed_form
+from dechoi_ros.guidance import closed_form, kernel
 from dechoi_ros.guidance.config import DEFAULT_GUIDANCE, GuidanceConfig, guided_step
 from dechoi_ros.guidance.terms import (EFFECTOR_FEET, EFFECTORS, bps_points, consistency_loss, contact_loss,
                                        fk_positions, floor_loss, frame_selection, moving_contact_loss,
@@ -166,10 +166,11 @@ class GuidanceHook:
             upper = upper_body_channels() if cfg.smooth_frames > 0 else None
         nearest = None
         if closed_form.supports(cfg) and not self.use_autograd:
+            # the compiled kernel on the CPU, the torch closed form elsewhere: the same sums
+            fn = kernel.loss_and_grad if kernel.supported(metric) else closed_form.loss_and_grad
             with torch.no_grad():
                 for k in range(cfg.iterations):
-                    grad, parts, nearest = closed_form.loss_and_grad(self, metric, offsets, pose, nearest, onset,
-                                                                     want_parts=k == 0)
+                    grad, parts, nearest = fn(self, metric, offsets, pose, nearest, onset, want_parts=k == 0)
                     if k == 0:
                         self.history.append(parts)
                     if upper is not None:
