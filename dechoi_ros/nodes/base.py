@@ -108,12 +108,19 @@ class DechoiNode(LifecycleNode):
             self.health.failure(job, reason)
 
     # ------------------------------------------------------------ interfaces
-    def subscribe(self, msg_type, topic: str, handler: Callable[[Any], None], profile=None) -> None:
-        """A subscription (made on activate) whose handler gets a deserialized message; a failure is refused."""
+    def subscribe(self, msg_type, topic: str, handler: Callable[[Any], None], profile=None,
+                  wanted: Callable[[], bool] | None = None) -> None:
+        """A subscription (made on activate) whose handler gets a deserialized message; a failure is refused.
+
+        ``wanted``: a message that arrives while it returns False is counted and left undecoded (a large message
+        this node only needs now and then, e.g. the trajectory generator's copy of every motion: decoding it holds
+        the GIL for milliseconds the next request waits for)."""
         profile = qos.profile(topic) if profile is None else profile
 
         def callback(raw: bytes) -> None:
             self.health.count(f"received/{topic}")
+            if wanted is not None and not wanted():
+                return
             try:
                 msg = deserialize_message(raw, msg_type)
                 if msg_type is String:

@@ -48,8 +48,11 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
         self.motion_msgs: dict = {}
         self.long_worker = NewestWinsWorker("trajectory_generator-long", self._job_failed)
         self.subscribe(Path, "plan", self._on_plan)
-        self.subscribe(JointTrajectory, "joint_trajectory", lambda m: self._on_motion("joint", m))
-        self.subscribe(MultiDOFJointTrajectory, "body_trajectory", lambda m: self._on_motion("body", m))
+        # every motion of the graph arrives here; only a long sequence waiting for its window's motion decodes it
+        self.subscribe(JointTrajectory, "joint_trajectory", lambda m: self._on_motion("joint", m),
+                       wanted=self._awaiting_motion)
+        self.subscribe(MultiDOFJointTrajectory, "body_trajectory", lambda m: self._on_motion("body", m),
+                       wanted=self._awaiting_motion)
         self.health.set("load_s", f"{time.perf_counter() - t0:.2f}")
         self.get_logger().info(f"ready in {time.perf_counter() - t0:.1f} s (checkpoints: "
                                f"{self.params.checkpoints or 'shipped'})")
@@ -104,6 +107,10 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
             self.health.count("windows")
 
         self.long_worker.submit("plan", job)
+
+    def _awaiting_motion(self) -> bool:
+        follower = self.follower
+        return follower is not None and follower.waiting is not None
 
     def _on_motion(self, kind: str, msg) -> None:
         follower = self.follower
