@@ -61,6 +61,8 @@ OBJECT = "largebox"
 OBJECT_POSITION = (1.2, 0.0, 0.0)
 GOAL_RANGE_M = (0.5, 2.0)
 TARGET_REQUEST_S = 1.0
+#: issue 21: the graph's goal -> first joint_trajectory at most this times the library's time for the same requests
+TARGET_GRAPH_RATIO = 1.15
 TARGET_REPLAN_MS = 50.0
 COUNTERPARTS = (5, 20, 50)
 PREDICTOR_RATE_HZ = 10.0
@@ -590,6 +592,16 @@ def render_markdown(r: dict[str, Any], json_name: str) -> str:
         row.append("skipped" if p is None else _target_cell(p["plan_ms"]["median"], TARGET_REPLAN_MS, "ms", 1,
                                                             p["met"], p["misses"]))
     lines.append("| " + " | ".join(row) + " |")
+    lib_median = (r.get("library") or {}).get("total", {}).get("median")
+    if lib_median:
+        row = [f"goal -> first joint_trajectory <= {TARGET_GRAPH_RATIO}x the library alone (same run), median"]
+        for mode in modes:
+            q = r["modes"][mode].get("requests")
+            med = None if q is None else q["joint_trajectory"]["median"]
+            ratio = None if med is None else med / lib_median
+            verdict = "-" if ratio is None else "met" if ratio <= TARGET_GRAPH_RATIO else "missed"
+            row.append("-" if ratio is None else f"{ratio:.2f}x ({med:.3f} / {lib_median:.3f} s): {verdict}")
+        lines.append("| " + " | ".join(row) + " |")
     alone = r.get("replan_alone")
     if alone:
         lines.append("| re-plan, dynaplan node alone (no generators on the CPU), median <= 50 ms | "
