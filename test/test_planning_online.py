@@ -308,3 +308,19 @@ def test_a_committed_planner_keeps_its_plan_for_the_commitment_and_decides_from_
     assert np.linalg.norm(agent - track, axis=1).min() >= 0.5  # still keeps the discs apart
     with pytest.raises(DechoiError, match="commit_steps"):
         OnlineDynaPlan(grid, (9.5, 2.5), step_seconds=DT, commit_steps=-1)
+
+
+def test_the_arrival_step_does_not_depend_on_when_the_next_update_comes():
+    """A dropped or late prediction message moves `step` past the arrival; `reached_step` stays where the agent
+    arrived (the dynaplan node reports it, so two replays of one bag report one arrival)."""
+    grid = room()
+    arrivals = []
+    for late in (0, 1, 7):
+        planner = OnlineDynaPlan(grid, (9.0, 2.5), step_seconds=DT)
+        cells = planner.start((0.5, 2.5), time_s=10.0).cells
+        planner.update(10.0 + (len(cells) - 3) * DT + 0.01, *NONE)
+        assert not planner.reached and planner.reached_step is None
+        planner.update(10.0 + (len(cells) - 1 + late) * DT + 0.01, *NONE)
+        assert planner.reached and planner.step == len(cells) - 1 + late
+        arrivals.append(planner.reached_step)
+    assert arrivals == [len(cells) - 1] * 3

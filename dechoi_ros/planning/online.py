@@ -230,6 +230,7 @@ class OnlineDynaPlan:
         self._t0 = 0.0
         self._step = 0
         self._executed: list[tuple[int, int]] = []
+        self._reached_step: int | None = None  # the plan step the goal cell was first executed at
         self._cells = np.zeros((0, 2), dtype=np.int64)  # the current plan (from where it was made)
         self._cursor = 0  # index of the agent's current cell in ``_cells``
         self._plan: PlanUpdate | None = None
@@ -261,6 +262,18 @@ class OnlineDynaPlan:
     def step(self) -> int:
         """The current plan step (time since the episode start, in plan steps)."""
         return self._step
+
+    @property
+    def reached_step(self) -> int | None:
+        """The plan step the agent arrived at the goal (None: not yet). Dead reckoning knows it to the step
+        whenever the next update comes (a late or dropped prediction moves :attr:`step` past it, not this); a
+        measured pose, at the step it was measured."""
+        return self._reached_step
+
+    def _note_arrival(self, walked: list[tuple[int, int]], first_step: int) -> None:
+        """Record the step of the goal's first execution: ``walked[i]`` was executed at ``first_step + i``."""
+        if self._reached_step is None and self.goal in walked:
+            self._reached_step = first_step + walked.index(self.goal)
 
     @property
     def agent_cell(self) -> tuple[int, int]:
@@ -379,6 +392,7 @@ class OnlineDynaPlan:
         path = self._plan_to_goal(cell, self._latest)
         self._t0, self._step, self._started = time_s, 0, True
         self._executed = [cell]
+        self._reached_step = 0 if cell == self.goal else None
         self._updates = []
         update = self._first_plan_decision(cell, path, self._latest, t_wall, reason_prefix="")
         return update
@@ -440,6 +454,7 @@ class OnlineDynaPlan:
     def _dead_reckon(self, target: int, pred: _Predictions, t_wall: float) -> PlanUpdate | None:
         walked, cursor = self._advance_plan(target)
         self._executed.extend(walked)
+        self._note_arrival(walked, self._step + 1)  # one cell a step
         self._cursor, self._step = cursor, target
         return self._check(pred, t_wall)
 
@@ -459,6 +474,8 @@ class OnlineDynaPlan:
             else:
                 walked = [tuple(int(v) for v in c) for c in self._cells[idx: self._cursor][::-1]]
             self._executed.extend(walked)
+            if walked and walked[-1] == self.goal:
+                self._note_arrival([walked[-1]], target)
             self._cursor, self._step = idx, target
             return self._check(pred, t_wall)
         # Off the plan: walk there, then plan from there.
@@ -470,6 +487,8 @@ class OnlineDynaPlan:
         path = self._plan_to_goal(cell, pred)
         off = int(cheb.min())
         self._executed.extend(tuple(int(v) for v in c) for c in bridge.cells[1:])
+        if self._executed[-1] == self.goal:
+            self._note_arrival([self.goal], target)
         self._step = target
         self._cells, self._cursor = path.cells, 0
         prefix = (f"agent measured at ({agent[0]:.2f}, {agent[1]:.2f}), {off} cells "
