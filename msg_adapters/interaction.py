@@ -78,20 +78,23 @@ def _rest_fk(global_rot: np.ndarray, pelvis: np.ndarray, rest_offsets: np.ndarra
     return pos
 
 
+def _axis_angles(item: Interaction) -> np.ndarray:
+    """(T, 22, 3): ``root_orient`` then ``pose_body``."""
+    t = item.num_frames
+    return np.concatenate([item.root_orient[:, None], item.pose_body.reshape(t, NUM_ROT_JOINTS - 1, 3)], axis=1)
+
+
 def joint_trajectory_of(item: Interaction, frame_id: str, stamp: Time | float | None = None) -> JointTrajectory:
     """The ``joint_trajectory`` of ``item`` (module docstring): the message a consumer waits for first, so a node
     can publish it before it builds the rest."""
-    fps = positive_scalar(item.fps, "Interaction.fps")
-    t = item.num_frames
-    aa = np.concatenate([item.root_orient[:, None], item.pose_body.reshape(t, NUM_ROT_JOINTS - 1, 3)], axis=1)
-    return axis_angles_to_joint_trajectory(aa, fps, frame_id, stamp)
+    return axis_angles_to_joint_trajectory(_axis_angles(item), positive_scalar(item.fps, "Interaction.fps"),
+                                           frame_id, stamp)
 
 
 def body_trajectory_of(item: Interaction, frame_id: str, stamp: Time | float | None = None) -> MultiDOFJointTrajectory:
     """The ``body_trajectory`` of ``item`` (module docstring)."""
     fps = positive_scalar(item.fps, "Interaction.fps")
-    t = item.num_frames
-    aa = np.concatenate([item.root_orient[:, None], item.pose_body.reshape(t, NUM_ROT_JOINTS - 1, 3)], axis=1)
+    t, aa = item.num_frames, _axis_angles(item)
     rots = global_rotations(aa)
     obj_rot = finite_array(item.obj_rot, "Interaction.obj_rot")
     transforms = np.empty((len(BODY_TRAJECTORY_NAMES), t, 7))

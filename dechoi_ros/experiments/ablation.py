@@ -524,9 +524,21 @@ def score_key(row: Row, opts: AblationOptions, data_source: str, evaluator_id: s
             "guidance": _guidance_settings(row), "foot_lock": None, "evaluator": evaluator_id}
 
 
-def _score_path(opts: AblationOptions, key: dict[str, Any]) -> Path:
+def _score_path(opts: AblationOptions, key: dict[str, Any], prefix: str = "") -> Path:
     digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
-    return Path(opts.runs_dir) / "scores" / f"{digest}.json"
+    return Path(opts.runs_dir) / "scores" / f"{prefix}{digest}.json"
+
+
+def _kept(path: Path, key: dict[str, Any]) -> dict | None:
+    """The kept JSON at ``path`` when it was written for ``key`` (else None: absent, unreadable, other key)."""
+    if path.is_file():
+        try:
+            data = json.loads(path.read_text())
+            if data.get("key") == key:
+                return data
+        except (OSError, ValueError):
+            pass
+    return None
 
 
 def _row_dict(row) -> dict[str, Any]:
@@ -666,26 +678,13 @@ def disc_accuracy(row: Row, opts: AblationOptions, scoring: _Scoring, key: dict[
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 
-def _disc_path(opts: AblationOptions, key: dict[str, Any]) -> Path:
-    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
-    return Path(opts.runs_dir) / "scores" / f"disc_{digest}.json"
-
-
 def _disc_lookup(row: Row, opts: AblationOptions, scoring: _Scoring) -> tuple[dict | None, dict | None]:
     """``(key, the kept own-D scores or None)`` of an adversarial row whose runs have finished; (None, None)
     otherwise."""
     if not _disc_row(row) or _unfinished(row, opts):
         return None, None
     key = disc_key(row, opts, scoring.disc_source())
-    path = _disc_path(opts, key)
-    if path.is_file():
-        try:
-            data = json.loads(path.read_text())
-            if data.get("key") == key:
-                return key, data
-        except (OSError, ValueError):
-            pass
-    return key, None
+    return key, _kept(_score_path(opts, key, "disc_"), key)
 
 
 def score_discs(rows: list[Row], opts: AblationOptions, result: AblationResult, scoring: _Scoring) -> None:
@@ -701,7 +700,7 @@ def score_discs(rows: list[Row], opts: AblationOptions, result: AblationResult, 
             continue
         _say(opts, f"{row.name}: scoring its own D on {scoring.disc_source()}")
         data = disc_accuracy(row, opts, scoring, key)
-        atomic_write_json(_disc_path(opts, key), data, indent=1)
+        atomic_write_json(_score_path(opts, key, "disc_"), data, indent=1)
         result.disc_scored.append(row.name)
         _say(opts, f"{row.name}: own D accuracy {data['disc']['acc']:.3f} (AUC {data['disc']['auc']:.3f}), "
                    f"{data['wall_s']:.0f} s")
@@ -713,15 +712,7 @@ def _lookup(row: Row, opts: AblationOptions, scoring: _Scoring) -> tuple[dict | 
     if why:
         return None, None, why
     key = score_key(row, opts, scoring.source(), scoring.identity())
-    path = _score_path(opts, key)
-    if path.is_file():
-        try:
-            data = json.loads(path.read_text())
-            if data.get("key") == key:
-                return key, data, None
-        except (OSError, ValueError):
-            pass
-    return key, None, None
+    return key, _kept(_score_path(opts, key), key), None
 
 
 def score_rows(rows: list[Row], opts: AblationOptions, result: AblationResult, scoring: _Scoring) -> None:
@@ -912,11 +903,14 @@ def write_tables(rows: list[Row], opts: AblationOptions, scoring: _Scoring) -> d
         notes += list(METRIC_NOTES)
         notes = [repo_relative_text(n) for n in notes]
         out = Path(opts.out_dir)
-        md = write_markdown(table_rows_out, out / f"{opts.table}.md", TITLES[opts.table], notes, ABLATION_COLUMNS)
-        csv = write_csv(table_rows_out, out / f"{opts.table}.csv", ABLATION_COLUMNS)
+        extra = []
         if with_disc:  # the own-D columns, after the metric columns; GT and non-adversarial rows: "-"
             figures = [None] + [(discs.get(r.name) or {}).get("disc") for r in rows]
-            _append_columns(md, csv, [("D acc", "D_acc", "acc"), ("D AUC", "D_AUC", "auc")], figures)
+            extra = [(head, csv_head, [None if not f else f[k] for f in figures])
+                     for head, csv_head, k in (("D acc", "D_acc", "acc"), ("D AUC", "D_AUC", "auc"))]
+        md = write_markdown(table_rows_out, out / f"{opts.table}.md", TITLES[opts.table], notes, ABLATION_COLUMNS,
+                            extra)
+        csv = write_csv(table_rows_out, out / f"{opts.table}.csv", ABLATION_COLUMNS, extra)
         record = {"table": opts.table, "title": TITLES[opts.table], "rows": per_row, "gt": gt, "notes": notes}
         # every path inside (run configs, init weights) relative to the repo, as the notes are
         record = json.loads(repo_relative_text(json.dumps(record, default=str)))
@@ -945,32 +939,6 @@ def _disc_note(rows: list[Row], discs: dict[str, dict | None], missing: list[str
     return text
 
 
-def _append_columns(md: Path, csv: Path, columns: list[tuple[str, str, str]], figures: list[dict | None]) -> None:
-    """Append ``columns`` ((Markdown header, CSV header, figure key)) to the table of ``md`` and ``csv``, one value
-    per table row from ``figures`` (None: '-' / empty)."""
-    lines = md.read_text(encoding="utf-8").split("\n")
-    start = next(i for i, line in enumerate(lines) if line.startswith("| Method |"))
-    lines[start] += "".join(f" {head} |" for head, _, _ in columns)
-    lines[start + 1] += "---:|" * len(columns)
-    for i, fig in enumerate(figures):
-        lines[start + 2 + i] += "".join(f" {'-' if not fig else format(float(fig[k]), '.3f')} |"
-                                        for _, _, k in columns)
-    md.write_text("\n".join(lines), encoding="utf-8")
-    rows = csv.read_text(encoding="utf-8").splitlines()
-    rows[0] += "".join(f",{c}" for _, c, _ in columns)
-    for i, fig in enumerate(figures):
-        rows[1 + i] += "".join(f",{'' if not fig else repr(float(fig[k]))}" for _, _, k in columns)
-    csv.write_text("\n".join(rows) + "\n", encoding="utf-8")
-
-
-def scoring_source(scoring: _Scoring) -> str:
-    try:
-        return scoring.source()
-    except DechoiError:
-        return "no test windows"
-
-
-# ------------------------------------------------------------------------------------------------------- main
 def run_ablation(opts: AblationOptions, *, data=None, bank=None, windows=None, evaluator=None,
                  disc_windows=None) -> AblationResult:
     """Train what ``opts`` selects (unless ``opts.train`` is off), score it (unless ``opts.evaluate`` is off) and

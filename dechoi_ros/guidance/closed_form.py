@@ -69,25 +69,13 @@ class _Rotations:
         return torch.cat((g_a, g_b), dim=-1)
 
 
-class _Bones:
-    """Each bone's rest offset, one coordinate at a time, broadcast to (B, T, 23, 3) once per window size: the bone
-    is then ``x_p o_0 + y_p o_1 + z_p o_2`` in same-shape products (a broadcast over a last axis of 3 is the slow
-    path of torch's elementwise kernels)."""
-
-    def __init__(self, offsets: torch.Tensor, frames: int, dtype: torch.dtype) -> None:
-        off = offsets[:, None, 1:, :].to(dtype)                                         # (B, 1, 23, 3)
-        shape = (off.shape[0], frames, off.shape[2], 3)
-        self.coords = [off[..., k:k + 1].expand(shape).contiguous() for k in range(3)]
-
-
-def _bone_columns(hook, offsets: torch.Tensor, metric: torch.Tensor) -> _Bones:
-    """The hook's :class:`_Bones` for these very ``offsets`` (the tensor object, held, so never a reused address)
-    and window size."""
-    cached = getattr(hook, "_closed_form_bones", None)
-    if cached is None or cached[0] is not offsets or cached[1] != (metric.shape[1], metric.dtype):
-        cached = (offsets, (metric.shape[1], metric.dtype), _Bones(offsets, metric.shape[1], metric.dtype))
-        hook._closed_form_bones = cached
-    return cached[2]
+def _offset_coords(offsets: torch.Tensor, frames: int, dtype: torch.dtype) -> list[torch.Tensor]:
+    """Each bone's rest offset one coordinate at a time, broadcast to (B, T, 23, 3): the bone is then
+    ``x_p o_0 + y_p o_1 + z_p o_2`` in same-shape products (a broadcast over a last axis of 3 is the slow path of
+    torch's elementwise kernels)."""
+    off = offsets[:, None, 1:, :].to(dtype)                                             # (B, 1, 23, 3)
+    shape = (off.shape[0], frames, off.shape[2], 3)
+    return [off[..., k:k + 1].expand(shape).contiguous() for k in range(3)]
 
 
 def loss_and_grad(hook, metric: torch.Tensor, offsets: torch.Tensor, pose: tuple[torch.Tensor, torch.Tensor],
@@ -101,7 +89,7 @@ def loss_and_grad(hook, metric: torch.Tensor, offsets: torch.Tensor, pose: tuple
     parts: dict[str, torch.Tensor] = {}
     rot = _Rotations(metric)
     parents = _BONE_PARENTS.to(metric.device)
-    o0, o1, o2 = _bone_columns(hook, offsets, metric).coords
+    o0, o1, o2 = _offset_coords(offsets, metric.shape[1], metric.dtype)
     bones = (rot.x.index_select(-2, parents) * o0 + rot.y.index_select(-2, parents) * o1
              + rot.z.index_select(-2, parents) * o2)                                   # (B, T, 23, 3): R_p o
     ancestors = _ANCESTORS.to(metric)

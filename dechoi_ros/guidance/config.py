@@ -139,3 +139,8 @@ def guided_step(t, max_timestep: int, last_timestep: int | None) -> bool:
     the schedule's last step."""
     step = int(t.max()) if hasattr(t, "max") else int(t)
     return step <= max_timestep or (last_timestep is not None and step <= last_timestep)
+
+
+def last_timestep(timesteps) -> int | None:
+    """The last (smallest) timestep of a sampler's schedule, what a hook's ``begin(timesteps)`` keeps."""
+    return int(min(int(t) for t in timesteps)) if len(timesteps) else None

@@ -20,7 +20,7 @@ from dechoi_ros.body.skeleton import HAND_JOINTS, NUM_JOINTS
 from dechoi_ros.data.layout import JOINT_POS, JOINT_ROT6D
 from dechoi_ros.errors import DechoiError
 from dechoi_ros.guidance import closed_form, kernel
-from dechoi_ros.guidance.config import DEFAULT_GUIDANCE, GuidanceConfig, guided_step
+from dechoi_ros.guidance.config import DEFAULT_GUIDANCE, GuidanceConfig, guided_step, last_timestep
 from dechoi_ros.guidance.terms import (EFFECTOR_FEET, EFFECTORS, bps_points, consistency_loss, contact_loss,
                                        fk_positions, floor_loss, frame_selection, moving_contact_loss,
                                        nearest_points, object_pose, onset_frames, onset_loss_at,
@@ -195,7 +195,7 @@ class GuidanceHook:
     def begin(self, timesteps) -> None:
         """The sampler's schedule (called by :func:`~dechoi_ros.diffusion.sampling.sample` before its first step):
         its last step is always guided, so a sampler of few steps (ddim-2: 999, 499) is never left unguided."""
-        self.last_timestep = int(torch.as_tensor(timesteps).min()) if len(timesteps) else None
+        self.last_timestep = last_timestep(timesteps)
 
     def __call__(self, x0: torch.Tensor, x_t: torch.Tensor | None = None,
                  t: torch.Tensor | None = None) -> torch.Tensor:

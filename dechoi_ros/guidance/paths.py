@@ -32,7 +32,7 @@ from __future__ import annotations
 import torch
 
 from dechoi_ros.errors import DechoiError
-from dechoi_ros.guidance.config import guided_step
+from dechoi_ros.guidance.config import guided_step, last_timestep
 
 #: m: a goal this close to the start height means the object ends where it rests (put back down)
 LEVEL_TOLERANCE = 0.02
@@ -79,6 +79,18 @@ def track_projection(obj: torch.Tensor, root: torch.Tensor, track: torch.Tensor,
     return obj + shift, root + shift
 
 
+def follow_track(x0: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, track: torch.Tensor, valid: torch.Tensor,
+                 rest_z: torch.Tensor) -> torch.Tensor:
+    """Normalised TG x0 (B, T, 6) with only the track pulled in (:func:`track_projection`); ``lo`` / ``hi`` the
+    TG's normalisation of those channels. A window of another length than the track is left as it is."""
+    lo, hi = lo.to(x0), hi.to(x0)
+    metric = (x0 + 1.0) * 0.5 * (hi - lo) + lo
+    if track.shape[1] != metric.shape[1]:
+        return x0
+    obj, root = track_projection(metric[..., :3], metric[..., 3:], track, valid, rest_z.to(x0))
+    return (torch.cat([obj, root], dim=-1) - lo) / (hi - lo) * 2.0 - 1.0
+
+
 class RestUntilReachedHook:
     """``hook(x0, x_t, t) -> x0`` for the TG (``TrajectoryGenerator.sample(x0_hook=...)``), batched over B."""
 
@@ -105,16 +117,6 @@ class RestUntilReachedHook:
                                 else torch.as_tensor(track_valid, dtype=torch.bool).reshape(-1))
         idx = tg.channel_index
         self.lo, self.hi = tg.feat_lo[idx], tg.feat_hi[idx]
-
-    def _follow(self, x0: torch.Tensor) -> torch.Tensor:
-        """Normalised x0 with only the track pulled in (:func:`track_projection`), for the steps not projected."""
-        lo, hi = self.lo.to(x0), self.hi.to(x0)
-        metric = (x0 + 1.0) * 0.5 * (hi - lo) + lo
-        if self.track.shape[1] != metric.shape[1]:
-            return x0
-        rest_z = torch.minimum(-self.points[..., 2].amin(dim=1), self.start[:, 2]).to(x0)
-        obj, root = track_projection(metric[..., :3], metric[..., 3:], self.track, self.track_valid, rest_z)
-        return (torch.cat([obj, root], dim=-1) - lo) / (hi - lo) * 2.0 - 1.0
 
     def project(self, paths: torch.Tensor) -> torch.Tensor:
         """Metric paths (B, T, 6: object centroid, root) -> the same with the object at rest until reached."""
@@ -149,14 +151,15 @@ class RestUntilReachedHook:
     def begin(self, timesteps) -> None:
         """The sampler's schedule (see :meth:`GuidanceHook.begin`): its last step is always projected, so the
         delivered paths are, whatever the sampler."""
-        self.last_timestep = int(torch.as_tensor(timesteps).min()) if len(timesteps) else None
+        self.last_timestep = last_timestep(timesteps)
 
     def __call__(self, x0: torch.Tensor, x_t: torch.Tensor | None = None,
                  t: torch.Tensor | None = None) -> torch.Tensor:
         if t is not None and not guided_step(t, self.max_timestep, self.last_timestep):
             if self.track is None:
                 return x0
-            return self._follow(x0)  # a plan is still followed at every step (the track costs little)
+            rest_z = torch.minimum(-self.points[..., 2].amin(dim=1), self.start[:, 2])
+            return follow_track(x0, self.lo, self.hi, self.track, self.track_valid, rest_z)  # a plan, every step
         lo, hi = self.lo.to(x0), self.hi.to(x0)
         metric = (x0 + 1.0) * 0.5 * (hi - lo) + lo
         out = self.project(metric)
@@ -182,12 +185,7 @@ class FollowTrackHook:
 
     def __call__(self, x0: torch.Tensor, x_t: torch.Tensor | None = None,
                  t: torch.Tensor | None = None) -> torch.Tensor:
-        lo, hi = self.lo.to(x0), self.hi.to(x0)
-        metric = (x0 + 1.0) * 0.5 * (hi - lo) + lo
-        if self.track.shape[1] != metric.shape[1]:
-            return x0
-        obj, root = track_projection(metric[..., :3], metric[..., 3:], self.track, self.valid, self.rest_z.to(x0))
-        return (torch.cat([obj, root], dim=-1) - lo) / (hi - lo) * 2.0 - 1.0
+        return follow_track(x0, self.lo, self.hi, self.track, self.valid, self.rest_z)
 
 
 def surface_points(bps: torch.Tensor, object_points=None) -> torch.Tensor:

@@ -191,17 +191,25 @@ def _fmt(value: float, digits: int) -> str:
     return "-" if value is None or math.isnan(value) else f"{value:.{digits}f}"
 
 
+#: A column beyond the Table-1 metrics: (Markdown header, CSV header, one value per row, None = not measured),
+#: shown with 3 decimals (e.g. the ablations' own-D accuracy).
+ExtraColumn = tuple[str, str, Sequence[float | None]]
+
+
 def format_markdown(rows: Sequence[Table1Row], title: str | None = None,
-                    notes: Sequence[str] = (), columns: Sequence[Column] | None = None) -> str:
+                    notes: Sequence[str] = (), columns: Sequence[Column] | None = None,
+                    extra: Sequence[ExtraColumn] = ()) -> str:
     """A Markdown table of ``rows`` (distances in cm, '-' where not measured); ``columns``: a subset of
-    :data:`COLUMNS` to show (None: all)."""
+    :data:`COLUMNS` to show (None: all); ``extra``: columns after them."""
     columns = COLUMNS if columns is None else tuple(columns)
-    head = ["Method", "N"] + [_header(c, True) for c in columns]
+    head = ["Method", "N"] + [_header(c, True) for c in columns] + [e[0] for e in extra]
     lines = [f"## {title}", ""] if title else []
-    lines += ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * len(columns)) + "|"]
-    for row in rows:
+    lines += ["| " + " | ".join(head) + " |",
+              "|" + "|".join(["---"] * 2 + ["---:"] * (len(columns) + len(extra))) + "|"]
+    for i, row in enumerate(rows):
         cells = [row.method, str(row.num_sequences)]
         cells += [_fmt(v, c.digits) for v, c in zip(row.display_values(columns), columns)]
+        cells += ["-" if e[2][i] is None else format(float(e[2][i]), ".3f") for e in extra]
         lines.append("| " + " | ".join(cells) + " |")
     if notes:
         lines += [""] + [f"- {n}" for n in notes]
@@ -209,15 +217,17 @@ def format_markdown(rows: Sequence[Table1Row], title: str | None = None,
 
 
 def write_markdown(rows: Sequence[Table1Row], path: str | Path, title: str | None = None,
-                   notes: Sequence[str] = (), columns: Sequence[Column] | None = None) -> Path:
+                   notes: Sequence[str] = (), columns: Sequence[Column] | None = None,
+                   extra: Sequence[ExtraColumn] = ()) -> Path:
     """Write :func:`format_markdown` to ``path`` (parents created) and return the path."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(format_markdown(rows, title, notes, columns), encoding="utf-8")
+    out.write_text(format_markdown(rows, title, notes, columns, extra), encoding="utf-8")
     return out
 
 
-def write_csv(rows: Sequence[Table1Row], path: str | Path, columns: Sequence[Column] | None = None) -> Path:
+def write_csv(rows: Sequence[Table1Row], path: str | Path, columns: Sequence[Column] | None = None,
+              extra: Sequence[ExtraColumn] = ()) -> Path:
     """Write rows as CSV with unit-suffixed headers (``T_s_cm``, ``T_s_net_cm``), full precision, empty = NaN;
     ``columns``: a subset of :data:`COLUMNS` (None: all)."""
     columns = COLUMNS if columns is None else tuple(columns)
@@ -225,8 +235,9 @@ def write_csv(rows: Sequence[Table1Row], path: str | Path, columns: Sequence[Col
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "num_sequences"] + [c.csv_header for c in columns])
-        for row in rows:
+        writer.writerow(["method", "num_sequences"] + [c.csv_header for c in columns] + [e[1] for e in extra])
+        for i, row in enumerate(rows):
             writer.writerow([row.method, row.num_sequences]
-                            + ["" if math.isnan(v) else repr(float(v)) for v in row.display_values(columns)])
+                            + ["" if math.isnan(v) else repr(float(v)) for v in row.display_values(columns)]
+                            + ["" if e[2][i] is None else repr(float(e[2][i])) for e in extra])
     return out

@@ -160,8 +160,7 @@ class ActionGeneratorNode(GeneratorInputs, DechoiNode):
         super().close()
 
     def publish_motion(self, item, header, stream_from: int = 0) -> None:
-        # joint_trajectory first: it is what a consumer (the retargeter, a controller) waits for; the body
-        # trajectory takes ten times as long to build (issue 21) and the paths are the TG's, not published here
+        # joint_trajectory first, what a consumer waits for: the body trajectory takes ten times as long to build
         self.joint_trajectory_pub.publish(joint_trajectory_of(item, header.frame_id, header.stamp))
         self.body_trajectory_pub.publish(body_trajectory_of(item, header.frame_id, header.stamp))
         if self.params.publish_markers:

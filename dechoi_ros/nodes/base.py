@@ -111,10 +111,7 @@ class DechoiNode(LifecycleNode):
     def subscribe(self, msg_type, topic: str, handler: Callable[[Any], None], profile=None,
                   wanted: Callable[[], bool] | None = None) -> None:
         """A subscription (made on activate) whose handler gets a deserialized message; a failure is refused.
-
-        ``wanted``: a message that arrives while it returns False is counted and left undecoded (a large message
-        this node only needs now and then, e.g. the trajectory generator's copy of every motion: decoding it holds
-        the GIL for milliseconds the next request waits for)."""
+        ``wanted``: while it returns False a message is counted, not decoded (decoding a large one holds the GIL)."""
         profile = qos.profile(topic) if profile is None else profile
 
         def callback(raw: bytes) -> None:

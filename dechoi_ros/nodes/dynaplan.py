@@ -155,9 +155,7 @@ class DynaPlanNode(DechoiNode):
         if self.online.reached:
             if not self._reached_sent:
                 self._reached_sent = True
-                step = self.online.reached_step
-                self._event({"kind": "reached", "step": self.online.step if step is None else step,
-                             "reason": "goal reached"})
+                self._event({"kind": "reached", "step": self.online.reached_step, "reason": "goal reached"})
             return
         ids, means, covs, current = self.predictions if self.predictions is not None else \
             ([], np.zeros((0, 12, 2)), None, np.zeros((0, 2)))

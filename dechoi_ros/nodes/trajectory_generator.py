@@ -48,11 +48,9 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
         self.motion_msgs: dict = {}
         self.long_worker = NewestWinsWorker("trajectory_generator-long", self._job_failed)
         self.subscribe(Path, "plan", self._on_plan)
-        # every motion of the graph arrives here; only a long sequence waiting for its window's motion decodes it
-        self.subscribe(JointTrajectory, "joint_trajectory", lambda m: self._on_motion("joint", m),
-                       wanted=self._awaiting_motion)
-        self.subscribe(MultiDOFJointTrajectory, "body_trajectory", lambda m: self._on_motion("body", m),
-                       wanted=self._awaiting_motion)
+        wanted = self._awaiting_motion  # every motion of the graph comes here; decoded only while a window waits
+        self.subscribe(JointTrajectory, "joint_trajectory", lambda m: self._on_motion("joint", m), wanted=wanted)
+        self.subscribe(MultiDOFJointTrajectory, "body_trajectory", lambda m: self._on_motion("body", m), wanted=wanted)
         self.health.set("load_s", f"{time.perf_counter() - t0:.2f}")
         self.get_logger().info(f"ready in {time.perf_counter() - t0:.1f} s (checkpoints: "
                                f"{self.params.checkpoints or 'shipped'})")
@@ -109,12 +107,11 @@ class TrajectoryGeneratorNode(GeneratorInputs, DechoiNode):
         self.long_worker.submit("plan", job)
 
     def _awaiting_motion(self) -> bool:
-        follower = self.follower
-        return follower is not None and follower.waiting is not None
+        return self.follower is not None and self.follower.waiting is not None
 
     def _on_motion(self, kind: str, msg) -> None:
         follower = self.follower
-        if follower is None or stamp_key(msg.header) != follower.key or follower.waiting is None:
+        if not self._awaiting_motion() or stamp_key(msg.header) != follower.key:
             return
         self.motion_msgs[kind] = msg
         if len(self.motion_msgs) < 2 or len(self.motion_msgs["joint"].points) != len(self.motion_msgs["body"].points):

@@ -270,10 +270,10 @@ class OnlineDynaPlan:
         measured pose, at the step it was measured."""
         return self._reached_step
 
-    def _note_arrival(self, walked: list[tuple[int, int]], first_step: int) -> None:
-        """Record the step of the goal's first execution: ``walked[i]`` was executed at ``first_step + i``."""
-        if self._reached_step is None and self.goal in walked:
-            self._reached_step = first_step + walked.index(self.goal)
+    def _note_arrival(self, step: int) -> None:
+        """Record ``step`` as the arrival when the last executed cell is the goal for the first time."""
+        if self._reached_step is None and self.reached:
+            self._reached_step = step
 
     @property
     def agent_cell(self) -> tuple[int, int]:
@@ -392,7 +392,8 @@ class OnlineDynaPlan:
         path = self._plan_to_goal(cell, self._latest)
         self._t0, self._step, self._started = time_s, 0, True
         self._executed = [cell]
-        self._reached_step = 0 if cell == self.goal else None
+        self._reached_step = None
+        self._note_arrival(0)
         self._updates = []
         update = self._first_plan_decision(cell, path, self._latest, t_wall, reason_prefix="")
         return update
@@ -454,7 +455,7 @@ class OnlineDynaPlan:
     def _dead_reckon(self, target: int, pred: _Predictions, t_wall: float) -> PlanUpdate | None:
         walked, cursor = self._advance_plan(target)
         self._executed.extend(walked)
-        self._note_arrival(walked, self._step + 1)  # one cell a step
+        self._note_arrival(self._step + len(walked))  # one cell a step; the walk stops at the goal
         self._cursor, self._step = cursor, target
         return self._check(pred, t_wall)
 
@@ -474,8 +475,7 @@ class OnlineDynaPlan:
             else:
                 walked = [tuple(int(v) for v in c) for c in self._cells[idx: self._cursor][::-1]]
             self._executed.extend(walked)
-            if walked and walked[-1] == self.goal:
-                self._note_arrival([walked[-1]], target)
+            self._note_arrival(target)
             self._cursor, self._step = idx, target
             return self._check(pred, t_wall)
         # Off the plan: walk there, then plan from there.
@@ -487,8 +487,7 @@ class OnlineDynaPlan:
         path = self._plan_to_goal(cell, pred)
         off = int(cheb.min())
         self._executed.extend(tuple(int(v) for v in c) for c in bridge.cells[1:])
-        if self._executed[-1] == self.goal:
-            self._note_arrival([self.goal], target)
+        self._note_arrival(target)
         self._step = target
         self._cells, self._cursor = path.cells, 0
         prefix = (f"agent measured at ({agent[0]:.2f}, {agent[1]:.2f}), {off} cells "
